@@ -1,0 +1,3 @@
+from dentical.cli import main
+
+main()

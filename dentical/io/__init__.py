@@ -1,0 +1,1 @@
+"""Edges of the package: CSV, calibration profiles, units and atomic file writes."""
