@@ -103,15 +103,22 @@ def warn(message: str) -> None:
     click.echo(f"dentical: warning: {message}", err=True)
 
 
-def make_table(title: str, columns: Sequence[str], rows: Sequence[Sequence[Any]], **kw):
-    """A rich table with right-aligned numeric columns after the first."""
+def make_table(
+    title: str, columns: Sequence[str], rows: Sequence[Sequence[Any]], markup: bool = False, **kw
+):
+    """A rich table with right-aligned numeric columns after the first.
+
+    Cells are escaped (so ``"x [mm]"`` prints as is) unless ``markup`` is True.
+    """
+    from rich.markup import escape
     from rich.table import Table
 
-    table = Table(title=title, title_justify="left", **kw)
+    kw.setdefault("min_width", len(title) + 2)  # keep the title on one line
+    table = Table(title=escape(title), title_justify="left", **kw)
     for i, c in enumerate(columns):
-        table.add_column(c, justify="left" if i == 0 else "right")
+        table.add_column(escape(c), justify="left" if i == 0 else "right")
     for r in rows:
-        table.add_row(*[str(x) for x in r])
+        table.add_row(*[str(x) if markup else escape(str(x)) for x in r])
     return table
 
 
@@ -119,8 +126,10 @@ def fmt(v: float, digits: int = 4) -> str:
     """Fixed-point number for tables (no scientific notation for ordinary values)."""
     if v is None or (isinstance(v, float) and not math.isfinite(v)):
         return "—"
-    if v != 0 and (abs(v) < 10 ** (-digits) or abs(v) >= 1e7):
+    if abs(v) >= 1e7:
         return f"{v:.{digits}g}"
+    if abs(v) < 0.5 * 10 ** (-digits):
+        v = 0.0  # no "-0.0000" or 1e-17 round-off noise in tables
     return f"{v:.{digits}f}"
 
 

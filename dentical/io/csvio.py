@@ -53,7 +53,11 @@ ALIASES: dict[str, str] = {
     "time": "t", "timestamp": "t",
 }
 
-_HEADER_RE = re.compile(r"^\s*([A-Za-z][A-Za-z0-9]*?)\s*(?:[_\s]\s*([A-Za-z·.]+)|\[\s*([^\]]+)\]|\(\s*([^)]+)\))?\s*$")
+# "name", "name_unit", "name unit", "name [unit]" or "name (unit)"
+_HEADER_RE = re.compile(
+    r"^\s*([A-Za-z][A-Za-z0-9]*?)\s*"
+    r"(?:[_\s]\s*([A-Za-z·.]+)|\[\s*([^\]]+)\]|\(\s*([^)]+)\))?\s*$"
+)
 
 
 @dataclass(frozen=True)

@@ -15,6 +15,7 @@ Sections (each owned by the command that writes it)::
 from __future__ import annotations
 
 import datetime as _dt
+import json
 import math
 import re
 import sys
@@ -88,8 +89,13 @@ def update_profile(path: str | Path, section: str, values: Mapping[str, Any]) ->
     return profile
 
 
+def _string(s: str) -> str:
+    # JSON's escapes are valid TOML basic-string escapes; TOML also forbids a raw DEL
+    return json.dumps(s, ensure_ascii=False).replace("\x7f", "\\u007f")
+
+
 def _key(k: str) -> str:
-    return k if _BARE_KEY.match(k) else '"' + k.replace("\\", "\\\\").replace('"', '\\"') + '"'
+    return k if _BARE_KEY.match(k) else _string(k)
 
 
 def _value(v: Any) -> str:
@@ -104,7 +110,7 @@ def _value(v: Any) -> str:
             return "inf" if v > 0 else "-inf"
         return repr(v)
     if isinstance(v, str):
-        return '"' + v.replace("\\", "\\\\").replace('"', '\\"').replace("\n", "\\n") + '"'
+        return _string(v)
     if hasattr(v, "tolist"):  # numpy scalars and arrays
         return _value(v.tolist())
     if isinstance(v, (list, tuple)):

@@ -67,6 +67,9 @@ def euler_xyz_from_matrix(R: np.ndarray) -> np.ndarray:
         np.arctan2(-R[..., 0, 1], R[..., 0, 0]),
         np.arctan2(R[..., 1, 0], R[..., 1, 1]),
     )
+    # report the ±180° boundary as +180°, as the half-open range (−π, π] promises
+    alpha = np.where(alpha <= -np.pi + 1e-12, np.pi, alpha)
+    gamma = np.where(gamma <= -np.pi + 1e-12, np.pi, gamma)
     return np.stack([alpha, beta, gamma], axis=-1)
 
 

@@ -1,0 +1,160 @@
+"""``dentical fk`` and ``dentical jacobian`` through click's runner and the installed script."""
+
+from __future__ import annotations
+
+import json
+import shutil
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+from click.testing import CliRunner
+
+from dentical.cli import cli
+
+
+@pytest.fixture
+def run():
+    runner = CliRunner()
+
+    def invoke(*args, input=None):
+        return runner.invoke(cli, list(args), input=input)
+
+    return invoke
+
+
+def test_fk_zero_pose_json(run):
+    r = run("fk", "--joints", "0,0,0,0,0,0", "--json")
+    assert r.exit_code == 0, r.output
+    data = json.loads(r.stdout)
+    np.testing.assert_allclose(data["pose"], [190, 0, 308, 0, 90, 0], atol=1e-9)
+    assert np.array(data["matrix"]).shape == (4, 4)
+    assert data["matrix"][0][3] == pytest.approx(190.0)
+    assert data["frame"] == "flange"
+
+
+def test_fk_with_trf_moves_the_point(run):
+    r = run("fk", "--joints", "0,0,0,0,90,0", "--trf", "0,0,100,0,0,0", "--json")
+    data = json.loads(r.stdout)
+    # flange z points down at this pose, so a 100 mm tool reaches 100 mm lower
+    np.testing.assert_allclose(data["pose"][:3], [120, 0, 238 - 100], atol=1e-9)
+    assert data["frame"] == "tool"
+
+
+def test_fk_human_table(run):
+    r = run("fk", "--joints", "0,0,0,0,0,0")
+    assert r.exit_code == 0
+    assert "x [mm]" in r.stdout and "190.000000" in r.stdout and "308.000000" in r.stdout
+
+
+@pytest.mark.parametrize(
+    "args, message",
+    [
+        (("fk", "--joints", "1,2,3"), "--joints: expected 6 comma-separated numbers, got 3"),
+        (("fk", "--joints", "1,2,3,x,5,6"), "--joints: value 4 ('x') is not a number"),
+        (("fk", "--joints", "1,2,3,inf,5,6"), "is not finite"),
+        (("fk",), "give exactly one of --joints"),
+        (("fk", "--joints", "0,0,0,0,0,0", "--trf", "1,2"), "--trf: expected 6"),
+        (("jacobian", "--joints", "0,0,0,0,0,0", "--frame", "analytic"), "beta = +90.0 deg"),
+        (("jacobian", "--joints", "0,0,0,0,0,0", "--frame", "nope"), "Invalid value for '--frame'"),
+        (("fk", "--joints-file", "/nonexistent.csv"), "/nonexistent.csv: no such file"),
+    ],
+)
+def test_bad_input_is_one_line_exit_2(run, args, message):
+    r = run(*args)
+    assert r.exit_code == 2
+    assert message in r.stderr
+    assert r.stderr.count("\n") == 1
+    assert "Traceback" not in r.output
+
+
+def test_out_of_limits_warns_and_computes(run):
+    r = run("fk", "--joints", "200,0,0,0,0,0", "--json")
+    assert r.exit_code == 0
+    assert "j1 = 200.000 deg is outside" in r.stderr
+    assert json.loads(r.stdout)["warnings"]
+
+
+def test_batch_fk_csv(run, tmp_path, meca500, rng):
+    from dentical.kinematics.forward import T_base_flange
+    from dentical.kinematics.rotations import pose_from_transform
+
+    q = np.degrees(meca500.random_configurations(5, rng))
+    src = tmp_path / "joints.csv"
+    src.write_text("j1,j2,j3,j4,j5,j6\n" + "\n".join(",".join(f"{v:.9f}" for v in row) for row in q))
+    out = tmp_path / "poses.csv"
+    r = run("fk", "--joints-file", str(src), "-o", str(out))
+    assert r.exit_code == 0, r.output
+    lines = out.read_text().splitlines()
+    assert lines[0] == "x,y,z,alpha,beta,gamma" and len(lines) == 6
+    got = np.array([[float(v) for v in ln.split(",")] for ln in lines[1:]])
+    ref = pose_from_transform(T_base_flange(meca500, np.radians(q))) * np.r_[[1e3] * 3, [180 / np.pi] * 3]
+    np.testing.assert_allclose(got, ref, atol=1e-6)
+
+
+def test_batch_fk_reports_bad_row(run, tmp_path):
+    src = tmp_path / "joints.csv"
+    src.write_text("j1,j2,j3,j4,j5,j6\n0,0,0,0,0,0\n0,0,zero,0,0,0\n")
+    r = run("fk", "--joints-file", str(src))
+    assert r.exit_code == 2
+    assert "line 3, column 3 (j3): 'zero' is not a number" in r.stderr
+
+
+def test_batch_fk_from_stdin(run):
+    r = run("fk", "--joints-file", "-", input="j1,j2,j3,j4,j5,j6\n0,0,0,0,0,0\n")
+    assert r.exit_code == 0
+    assert r.stdout.splitlines()[1].startswith("190.000000,0.000000,308.000000")
+
+
+def test_jacobian_json_units_and_values(run, meca500):
+    from dentical.kinematics.jacobian import jacobian
+
+    q = "10,-20,30,0,45,0"
+    r = run("jacobian", "--joints", q, "--frame", "flange", "--json")
+    assert r.exit_code == 0
+    data = json.loads(r.stdout)
+    assert data["units"] == {"linear_rows": "mm/rad", "angular_rows": "rad/rad"}
+    J = np.array(data["jacobian"])
+    ref = jacobian(meca500, np.radians([10, -20, 30, 0, 45, 0]), "flange")
+    np.testing.assert_allclose(J[:3], ref[:3] * 1e3, atol=1e-9)
+    np.testing.assert_allclose(J[3:], ref[3:], atol=1e-12)
+    assert data["sigma_min"] > 0.1 and data["singularity"]["near"] == []
+
+
+def test_jacobian_warns_at_wrist_singularity(run):
+    r = run("jacobian", "--joints", "0,0,0,0,0,0")
+    assert r.exit_code == 0
+    assert "near a singularity (wrist" in r.stderr
+    assert "σ_min" in r.stdout
+
+
+def test_output_file_is_written_atomically(run, tmp_path):
+    out = tmp_path / "fk.json"
+    r = run("fk", "--joints", "0,0,0,0,0,0", "--json", "-o", str(out))
+    assert r.exit_code == 0 and r.stdout == ""
+    assert json.loads(out.read_text())["pose"][0] == pytest.approx(190)
+    r = run("fk", "--joints", "0,0,0,0,0,0", "-o", str(tmp_path / "missing" / "x.json"))
+    assert r.exit_code == 2 and "does not exist" in r.stderr
+
+
+def test_help_does_not_import_heavy_modules():
+    code = (
+        "import sys; from dentical.cli import cli\n"
+        "try:\n    cli.main(['--help'])\nexcept SystemExit:\n    pass\n"
+        "heavy = [m for m in ('numpy', 'scipy', 'sympy', 'matplotlib', 'pinocchio') if m in sys.modules]\n"
+        "print('HEAVY=' + ','.join(heavy))"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip().splitlines()[-1] == "HEAVY="
+
+
+def test_installed_entry_point():
+    exe = shutil.which("dentical", path=str(__import__("pathlib").Path(sys.executable).parent))
+    assert exe, "the dentical console script is not installed next to this python"
+    out = subprocess.run([exe, "fk", "--joints", "0,0,0,0,0,0", "--json"], capture_output=True,
+                         text=True, check=True)
+    assert json.loads(out.stdout)["pose"][2] == pytest.approx(308.0)
+    bad = subprocess.run([exe, "fk", "--joints", "1,2"], capture_output=True, text=True)
+    assert bad.returncode == 2
+    assert bad.stderr.startswith("dentical: error: --joints") and "Traceback" not in bad.stderr

@@ -1,0 +1,26 @@
+"""Fixtures and hypothesis settings shared by every test directory."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, settings
+
+settings.register_profile(
+    "dentical", deadline=None, max_examples=60, suppress_health_check=[HealthCheck.too_slow]
+)
+settings.load_profile("dentical")
+
+
+@pytest.fixture(scope="session")
+def meca500():
+    """The built-in Meca500 R3 model."""
+    from dentical.kinematics.robot import meca500_r3
+
+    return meca500_r3()
+
+
+@pytest.fixture
+def rng():
+    """A seeded generator: tests are reproducible."""
+    return np.random.default_rng(20261213)
