@@ -105,7 +105,8 @@ def fk(joints, joints_file, trf, robot_model, as_json, output):
     if as_json:
         emit_json({"frame": res.frame, "poses": res.pose, "units": "mm, deg (mobile XYZ)"}, output)
         return
-    write_csv(output, POSE_HEADER, np.asarray(res.pose), fmt="{:.6f}")
+    # rounding to 1 nm / 1 µdeg first avoids printing round-off as "-0.000000"
+    write_csv(output, POSE_HEADER, np.round(np.asarray(res.pose), 6) + 0.0, fmt="{:.6f}")
 
 
 def _render_pose(res, robot, output):
@@ -193,7 +194,7 @@ def jacobian_cmd(joints, frame, trf, robot_model, as_json, output):
     verdict = "[red]near " + ", ".join(res.singularities) + " singularity[/red]" if res.singularities \
         else ("[yellow]ill-conditioned[/yellow]" if sigma_min < SIGMA_MIN_WARN else "[green]regular[/green]")
     c.print(
-        f"σ_min = {sigma_min:.4g} (length-scaled by 0.1 m), manipulability = {rep.manipulability:.4g}; "
+        f"σ_min = {sigma_min:.4g} (length-scaled by 0.1 m), manipulability = {float(res.sigma.prod()):.4g}; "
         f"wrist {rep.wrist_deg:.1f}°, elbow {rep.elbow_deg:.1f}°, shoulder {rep.shoulder_mm:.1f} mm "
         f"from singular: {verdict}"
     )
