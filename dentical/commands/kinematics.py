@@ -34,8 +34,24 @@ def _joints(text: str, robot) -> list[float]:
     return parse_floats(text, robot.n, "--joints")
 
 
-def _trf(text):
-    return None if text is None else parse_floats(text, 6, "--trf")
+def _trf(text, profile_path=None):
+    """--trf values (mm, deg); without them, the profile's [axis].settrf if a profile is given."""
+    if text is not None:
+        return parse_floats(text, 6, "--trf")
+    if profile_path is None:
+        return None
+    from dentical.io.profile import get_section, load_profile
+
+    axis = get_section(load_profile(profile_path, must_exist=True), "axis", source=profile_path)
+    if "settrf" not in axis or len(axis["settrf"]) != 6:
+        raise InputError(f"{profile_path}: [axis] has no settrf = [x, y, z, alpha, beta, gamma]")
+    return [float(v) for v in axis["settrf"]]
+
+
+profile_option = click.option(
+    "--profile", "profile_path", type=click.Path(dir_okay=False), default=None,
+    help="Calibration profile: without --trf, use its [axis].settrf as the tool frame.",
+)
 
 
 @click.command("fk")
@@ -45,10 +61,11 @@ def _trf(text):
     help="CSV with j1..j6 (deg, or suffixed _rad): batch FK, one pose row per input row.",
 )
 @trf_option
+@profile_option
 @robot_model_option
 @json_option
 @output_option
-def fk(joints, joints_file, trf, robot_model, as_json, output):
+def fk(joints, joints_file, trf, profile_path, robot_model, as_json, output):
     """Forward kinematics: the FRF pose (or the TRF with --trf) in the base frame.
 
     Poses are x, y, z in mm and α, β, γ in deg (mobile XYZ), as GetPose reports them.
@@ -63,7 +80,7 @@ def fk(joints, joints_file, trf, robot_model, as_json, output):
         raise InputError("give exactly one of --joints J1,...,J6 or --joints-file FILE")
     check_output_path(output)
     robot = _robot(robot_model)
-    trf_v = _trf(trf)
+    trf_v = _trf(trf, profile_path)
     from dentical.kinematics.api import forward_kinematics
 
     if joints is not None:
@@ -134,10 +151,11 @@ def _render_pose(res, robot, output):
     "analytic = mobile-XYZ Euler rates.",
 )
 @trf_option
+@profile_option
 @robot_model_option
 @json_option
 @output_option
-def jacobian_cmd(joints, frame, trf, robot_model, as_json, output):
+def jacobian_cmd(joints, frame, trf, profile_path, robot_model, as_json, output):
     """Jacobian of one configuration; linear rows in mm/rad, angular rows in rad/rad.
 
     \b
@@ -147,7 +165,7 @@ def jacobian_cmd(joints, frame, trf, robot_model, as_json, output):
     """
     check_output_path(output)
     robot = _robot(robot_model)
-    trf_v = _trf(trf)
+    trf_v = _trf(trf, profile_path)
     from dentical.kinematics.api import jacobian_at
 
     res = jacobian_at(robot, _joints(joints, robot), frame, trf_v)

@@ -158,3 +158,19 @@ def test_installed_entry_point():
     bad = subprocess.run([exe, "fk", "--joints", "1,2"], capture_output=True, text=True)
     assert bad.returncode == 2
     assert bad.stderr.startswith("dentical: error: --joints") and "Traceback" not in bad.stderr
+
+
+def test_tool_frame_from_profile(run, tmp_path):
+    from dentical.io.profile import update_profile
+
+    prof = tmp_path / "dentibot.toml"
+    update_profile(prof, "axis", {"settrf": [0.0, 0.0, 100.0, 0.0, 0.0, 0.0]})
+    r = run("fk", "--joints", "0,0,0,0,90,0", "--profile", str(prof), "--json")
+    assert r.exit_code == 0, r.output
+    np.testing.assert_allclose(json.loads(r.stdout)["pose"][:3], [120, 0, 138], atol=1e-9)
+    r = run("fk", "--joints", "0,0,0,0,90,0", "--profile", str(tmp_path / "none.toml"))
+    assert r.exit_code == 2 and "no such profile" in r.stderr
+    empty = tmp_path / "empty.toml"
+    update_profile(empty, "tcp.default", {"tcp_mm": [1.0, 2.0, 3.0]})
+    r = run("jacobian", "--joints", "0,0,0,0,90,0", "--profile", str(empty))
+    assert r.exit_code == 2 and r"no [axis] section" in r.stderr
