@@ -23,16 +23,17 @@ def show(path, as_json):
     if as_json:
         emit_json(data)
         return
+    from rich.markup import escape
     from rich.tree import Tree
 
-    tree = Tree(f"[bold]{path}[/bold]")
+    tree = Tree(f"[bold]{escape(str(path))}[/bold]")
 
-    def add(node, table):
+    def add(node, table, prefix=""):
         for k, v in table.items():
             if isinstance(v, dict):
-                add(node.add(f"[bold]\\[{k}][/bold]"), v)
+                add(node.add(f"[bold]{escape('[' + prefix + k + ']')}[/bold]"), v, prefix + k + ".")
             else:
-                node.add(f"{k} = {_short(v)}")
+                node.add(escape(f"{k} = {_short(v)}"))
 
     add(tree, data)
     console().print(tree)

@@ -108,7 +108,7 @@ def _value(v: Any) -> str:
             return "nan"
         if math.isinf(v):
             return "inf" if v > 0 else "-inf"
-        return repr(v)
+        return repr(float(v))  # plain repr: numpy 2 writes np.float64(...)
     if isinstance(v, str):
         return _string(v)
     if hasattr(v, "tolist"):  # numpy scalars and arrays

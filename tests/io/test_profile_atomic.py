@@ -74,3 +74,27 @@ def test_atomic_write_leaves_old_file_on_failure(tmp_path):
             raise RuntimeError("crash mid-write")
     assert p.read_text() == "old"
     assert os.listdir(tmp_path) == ["out.json"]  # no temporary left behind
+
+
+def test_numpy_values_are_written_as_plain_toml(tmp_path):
+    import numpy as np
+
+    p = tmp_path / "p.toml"
+    update_profile(p, "gravity", {"mass_kg": np.float64(0.139), "com_mm": np.array([1.0, 2.0, 3.0]),
+                                  "n": np.int64(12), "ok": np.bool_(True)})
+    g = load_profile(p)["gravity"]
+    assert g == {"mass_kg": 0.139, "com_mm": [1.0, 2.0, 3.0], "n": 12, "ok": True}
+
+
+def test_profile_show_keeps_brackets(tmp_path):
+    from click.testing import CliRunner
+
+    from dentical.cli import cli
+
+    p = tmp_path / "p.toml"
+    update_profile(p, "tcp.long", {"tcp_mm": [79.9, 0.1, 77.9], "note": "[not markup]"})
+    r = CliRunner().invoke(cli, ["profile", "show", str(p)])
+    assert r.exit_code == 0
+    assert "[tcp]" in r.stdout and "[tcp.long]" in r.stdout and "[not markup]" in r.stdout
+    r = CliRunner().invoke(cli, ["profile", "show", str(p), "--json"])
+    assert __import__("json").loads(r.stdout)["tcp"]["long"]["tcp_mm"] == [79.9, 0.1, 77.9]
