@@ -10,7 +10,7 @@ from __future__ import annotations
 import numpy as np
 
 #: below this |cos β| the Euler decomposition is at gimbal lock and α is set to 0
-GIMBAL_EPS = 1e-9
+GIMBAL_EPS = 1e-14
 
 
 def matrix_from_euler_xyz(e: np.ndarray) -> np.ndarray:
@@ -62,10 +62,13 @@ def euler_xyz_from_matrix(R: np.ndarray) -> np.ndarray:
     beta = np.arctan2(r02, cb)
     regular = cb > GIMBAL_EPS
     alpha = np.where(regular, np.arctan2(-R[..., 1, 2], R[..., 2, 2]), 0.0)
-    gamma = np.where(
-        regular,
-        np.arctan2(-R[..., 0, 1], R[..., 0, 0]),
-        np.arctan2(R[..., 1, 0], R[..., 1, 1]),
+    # γ from row 1 of Rx(α)ᵀ·R = Ry(β)·Rz(γ), which is [sγ, cγ, 0] for every β: near gimbal
+    # lock this lets γ absorb the error of the ill-conditioned α, so the angles still
+    # rebuild R to round-off
+    ca, sa = np.cos(alpha), np.sin(alpha)
+    gamma = np.arctan2(
+        ca * R[..., 1, 0] + sa * R[..., 2, 0],
+        ca * R[..., 1, 1] + sa * R[..., 2, 1],
     )
     # report the ±180° boundary as +180°, as the half-open range (−π, π] promises
     alpha = np.where(alpha <= -np.pi + 1e-12, np.pi, alpha)

@@ -52,17 +52,17 @@ def test_matrix_is_rx_ry_rz_product():
 def test_round_trip_regular(a, b, g):
     R = matrix_from_euler_xyz([a, b, g])
     e = euler_xyz_from_matrix(R)
-    np.testing.assert_allclose(matrix_from_euler_xyz(e), R, atol=1e-12)
+    np.testing.assert_allclose(matrix_from_euler_xyz(e), R, atol=1e-13)
     assert abs(e[1] - b) < 1e-9
 
 
-@given(angle, st.sampled_from([-1.0, 1.0]), st.floats(0, 1e-7), angle)
+@given(angle, st.sampled_from([-1.0, 1.0]), st.floats(0, 1e-3), angle)
 def test_round_trip_near_gimbal_lock(a, sign, eps, g):
     b = sign * (np.pi / 2 - eps)
     R = matrix_from_euler_xyz([a, b, g])
     e = euler_xyz_from_matrix(R)
     # the angles may differ (only α ± γ is defined there) but the rotation must not
-    np.testing.assert_allclose(matrix_from_euler_xyz(e), R, atol=1e-9)
+    np.testing.assert_allclose(matrix_from_euler_xyz(e), R, atol=1e-13)
 
 
 def test_gimbal_lock_convention_alpha_zero():
