@@ -1,0 +1,1 @@
+"""Runtime maths for ``dentical run``: pure, per-tick functions (wrench compensation, controllers)."""

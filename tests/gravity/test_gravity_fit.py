@@ -1,0 +1,254 @@
+"""The gravity fit: recovery within 1σ, cross-checks, refusals, tilt, hold-out, drift, mount."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from scipy.spatial.transform import Rotation
+
+from dentical.calibration import gravity as G
+from dentical.calibration.synth_gravity import synth_static
+from dentical.control.wrench import G_BASE, GravityParams, gravity_wrench
+from dentical.errors import GeometryError, InputError
+from dentical.kinematics.forward import T_base_flange
+from dentical.kinematics.robot import meca500_r3
+from tests.gravity.conftest import TRUE, R_with_gravity, noisy_wrench
+
+IDEAL = {"gain_error": 0.0, "orientation_error": 0.0, "visit_force": 0.0, "visit_torque": 0.0}
+
+
+def _theta(p: GravityParams) -> np.ndarray:
+    return np.concatenate([[p.mass], p.com, p.force_bias, p.torque_bias])
+
+
+def _sig(f) -> np.ndarray:
+    s = f.sigma
+    return np.concatenate([[s["mass"]], s["com"], s["force_bias"], s["torque_bias"]])
+
+
+def test_noise_free_recovery_is_exact(random_R):
+    f = G.fit_gravity(random_R, gravity_wrench(random_R, TRUE))
+    np.testing.assert_allclose(_theta(f.params), _theta(TRUE), rtol=0, atol=1e-12)
+    assert f.rank == 10 and f.condition < 3
+
+
+def test_z_scores_over_seeds_have_unit_spread(plan16):
+    """Reported 1σ is honest: (estimate − truth)/σ over 150 seeds has std ≈ 1 per parameter."""
+    R = T_base_flange(meca500_r3(), np.radians(np.round(np.degrees(plan16.q), 4)))[:, :3, :3]
+    z = []
+    for seed in range(150):
+        ds = synth_static(plan16.q, seed=seed, **IDEAL)
+        f = G.fit_gravity(R, ds.wrench)
+        z.append((_theta(f.params) - _theta(TRUE)) / _sig(f))
+    z = np.asarray(z)
+    std = z.std(axis=0)
+    assert np.all((std > 0.75) & (std < 1.3)), std
+    assert np.all(np.abs(z.mean(axis=0)) < 0.3), z.mean(axis=0)
+    # and the chi-square of white noise at the nominal level is ≈ 1
+    ds = synth_static(plan16.q, seed=999, **IDEAL)
+    f = G.fit_gravity(R, ds.wrench, noise_force=0.002, noise_torque=7e-5)
+    assert 0.5 < f.chi2_reduced < 1.6
+
+
+def test_matches_explicit_least_squares(random_R, rng):
+    """The closed-form normal equations agree with lstsq on the stacked REFERENCE §6 blocks."""
+    W = noisy_wrench(random_R, rng)
+    f = G.fit_gravity(random_R, W)
+    g = np.einsum("nji,j->ni", random_R, np.array(G_BASE))
+    rows, y = [], []
+    for gi, wi in zip(g, W):
+        S = np.array([[0, -gi[2], gi[1]], [gi[2], 0, -gi[0]], [-gi[1], gi[0], 0]])
+        top = np.hstack([gi[:, None], np.zeros((3, 3)), np.eye(3), np.zeros((3, 3))])
+        bot = np.hstack([np.zeros((3, 1)), -S, np.zeros((3, 3)), np.eye(3)])
+        rows += [top, bot]
+        y.append(wi)
+    H = np.vstack(rows)
+    theta = np.linalg.lstsq(H, np.concatenate(y), rcond=None)[0]
+    m = theta[0]
+    np.testing.assert_allclose(f.params.mass, m, rtol=1e-10)
+    np.testing.assert_allclose(f.params.com, theta[1:4] / m, rtol=1e-9, atol=1e-12)
+    np.testing.assert_allclose(f.params.force_bias, theta[4:7], atol=1e-10)
+    np.testing.assert_allclose(f.params.torque_bias, theta[7:10], atol=1e-12)
+    r = np.concatenate(y) - H @ theta
+    np.testing.assert_allclose(f.rms_force, np.sqrt(np.mean(r.reshape(-1, 6)[:, :3] ** 2)), rtol=1e-9)
+
+
+# --- rank-deficient families (REFERENCE.md §6) ------------------------------------------------
+
+
+def test_spin_about_vertical_is_rank_6(rng):
+    base = Rotation.from_euler("XYZ", [30, -20, 10], degrees=True)
+    R = (Rotation.from_euler("z", np.linspace(0, 300, 12)[:, None], degrees=True) * base).as_matrix()
+    with pytest.raises(GeometryError, match=r"rank 6/10.*mass cannot be told from the force bias"):
+        G.fit_gravity(R, noisy_wrench(R, rng))
+
+
+def test_two_orientations_is_rank_9(rng):
+    R = np.array([R_with_gravity([1, 0, 0.3], s) for s in (0, 0.5, 1)]
+                 + [R_with_gravity([0, 1, -0.2], s) for s in (0, 1, 2)])
+    with pytest.raises(GeometryError, match=r"only 2 distinct gravity directions.*rank 9/10"):
+        G.fit_gravity(R, noisy_wrench(R, rng))
+
+
+def test_fewer_than_three_directions_with_jitter(rng):
+    """Two clusters with 1° of jitter are still only two directions."""
+    d = [[1, 0, 0], [0, 0, 1]]
+    R = np.array([R_with_gravity(np.array(d[i % 2]) + rng.normal(0, 0.01, 3), rng.uniform(0, 6))
+                  for i in range(10)])
+    with pytest.raises(GeometryError, match="only 2 distinct"):
+        G.fit_gravity(R, noisy_wrench(R, rng))
+
+
+def test_hanging_straight_down_hides_com_along_axis(rng):
+    # hanging (g_S = +z) and standing (g_S = −z): the centre of mass along z is invisible
+    R = np.array([R_with_gravity([0, 0, s], sp) for s in (1, -1) for sp in (0, 1, 2, 3)])
+    with pytest.raises(GeometryError, match=r"hangs down.*rank 9/10.*\(\+0\.00, \+0\.00, [+-]1\.00\)"):
+        G.fit_gravity(R, noisy_wrench(R, rng))
+    R = np.array([R_with_gravity([0, 0, 1], sp) for sp in np.linspace(0, 6, 8)])
+    with pytest.raises(GeometryError, match=r"hangs straight down.*along its axis is invisible"):
+        G.fit_gravity(R, noisy_wrench(R, rng))
+
+
+def test_narrow_cone_is_refused_by_condition(rng):
+    # a ring 5.5° around the hanging direction: 3+ directions, but badly conditioned
+    ang = np.radians(5.5)
+    ds = [[0, 0, 1]] + [[np.sin(ang) * np.cos(t), np.sin(ang) * np.sin(t), np.cos(ang)]
+                        for t in np.linspace(0, 2 * np.pi, 8, endpoint=False)]
+    R = np.array([R_with_gravity(d, 0.3 * i) for i, d in enumerate(ds)])
+    with pytest.raises(GeometryError, match=r"condition number .* > 30: the tool is within 5 deg "
+                       r"of hanging straight down"):
+        G.fit_gravity(R, noisy_wrench(R, rng))
+    # the same set passes a looser threshold, with a large condition number reported
+    f = G.fit_gravity(R, noisy_wrench(R, rng), max_condition=1e3)
+    assert f.condition > 30
+
+
+def test_non_positive_mass_is_refused(random_R, rng):
+    W = -noisy_wrench(random_R, rng)  # a sign error on the whole wrench
+    with pytest.raises(GeometryError, match="mass .* is not positive"):
+        G.fit_gravity(random_R, W)
+
+
+def test_structural_ranks():
+    one = G.distinct_directions(np.array([[0, 0, 1.0]]))
+    two = np.array([[1.0, 0, 0], [0, 0, 1.0]])
+    assert G._structural_rank(one) == 6
+    assert G._structural_rank(two) == 9
+
+
+# --- tilt model -------------------------------------------------------------------------------
+
+
+def test_tilt_model_recovers_known_tilt(random_R, rng):
+    tilt = Rotation.from_euler("XYZ", [0.4, -0.3, 0], degrees=True).as_matrix()
+    gB = tilt @ np.array(G_BASE)
+    truth = GravityParams(TRUE.mass, TRUE.com, TRUE.force_bias, TRUE.torque_bias, tuple(gB))
+    W = noisy_wrench(random_R, rng, truth)
+    f = G.fit_gravity(random_R, W, model="tilt")
+    expected = np.degrees(np.arccos(-gB[2] / np.linalg.norm(gB)))  # 0.5°
+    assert abs(np.degrees(f.tilt) - expected) < 4 * np.degrees(f.sigma["tilt"]) + 1e-3
+    assert abs(np.degrees(f.tilt) - expected) < 0.02
+    np.testing.assert_allclose(np.asarray(f.params.gravity_base) / 9.80665, gB / 9.80665, atol=5e-4)
+    assert abs(f.params.mass - TRUE.mass) < 4 * f.sigma["mass"]
+    # the standard model cannot absorb the tilt: its force residual is much larger
+    s = G.fit_gravity(random_R, W)
+    assert s.rms_force > 3 * f.rms_force
+
+
+def test_tilt_model_on_level_data_finds_no_tilt(random_R, rng):
+    f = G.fit_gravity(random_R, noisy_wrench(random_R, rng), model="tilt")
+    assert np.degrees(f.tilt) < 4 * np.degrees(f.sigma["tilt"]) + 0.01
+
+
+def test_tilt_model_needs_two_rotation_axes(rng):
+    # rotations about the base x axis only: many gravity directions, tilt along x unidentifiable
+    base = Rotation.from_euler("XYZ", [10, 20, 30], degrees=True)
+    R = (Rotation.from_euler("x", np.linspace(0, 330, 12)[:, None], degrees=True) * base).as_matrix()
+    G.fit_gravity(R, noisy_wrench(R, rng))  # the standard model is fine
+    with pytest.raises(GeometryError, match="rotates about one axis"):
+        G.fit_gravity(R, noisy_wrench(R, rng), model="tilt")
+
+
+# --- hold-out, drift, several rows per pose ---------------------------------------------------
+
+
+def test_holdout_keeps_whole_poses_out(random_R, rng):
+    R = np.repeat(random_R, 3, axis=0)  # three rows per pose
+    W = noisy_wrench(R, rng)
+    f = G.fit_gravity(R, W, holdout=4)
+    assert f.n_poses == 12 and f.n_rows == 36
+    h = f.holdout
+    assert len(h.poses) == 4 and len(h.rows) == 12
+    assert set(f.pose_of_row[h.rows]) == set(h.poses)
+    assert not set(h.rows) & set(f.fit_rows)
+    # residuals on held-out rows are the measurement minus the fitted model's prediction
+    pred = gravity_wrench(R[h.rows], f.params)
+    np.testing.assert_allclose(h.residuals, W[h.rows] - pred, atol=1e-12)
+    assert h.rms_force < 3 * 0.002 and h.rms_torque < 3 * 7e-5
+    with pytest.raises(InputError, match="--holdout 16"):
+        G.fit_gravity(R, W, holdout=16)
+
+
+def test_holdout_that_breaks_identifiability_says_so(rng):
+    R = np.array([R_with_gravity(d) for d in ([1, 0, 0], [0, 1, 0], [0, 0, 1])])
+    with pytest.raises(GeometryError, match="after holding out 1 poses: only 2 distinct"):
+        G.fit_gravity(R, noisy_wrench(R, rng), holdout=1)
+
+
+def test_drift_recovered(plan16):
+    ds = synth_static(plan16.q, seed=3, passes=3, drift=True, **IDEAL)
+    R = T_base_flange(meca500_r3(), ds.q)[:, :3, :3]
+    f = G.fit_gravity(R, ds.wrench, t=ds.t, drift=True)
+    d = f.drift
+    assert np.all(np.abs(d["force"] - ds.drift_force) < 4 * d["sigma_force"])
+    assert np.all(np.abs(d["torque"] - ds.drift_torque) < 4 * d["sigma_torque"])
+    # the biases refer to the mean time of the recording
+    f0 = np.asarray(TRUE.force_bias) + ds.drift_force * d["t_ref"]
+    assert np.all(np.abs(np.asarray(f.params.force_bias) - f0) < 4 * f.sigma["force_bias"])
+    with pytest.raises(InputError, match="time column"):
+        G.fit_gravity(R, ds.wrench, drift=True)
+
+
+def test_group_poses_orders_by_first_appearance(random_R):
+    R = random_R[[3, 3, 1, 3, 0, 1]]
+    np.testing.assert_array_equal(G.group_poses(R), [0, 0, 1, 0, 2, 1])
+
+
+# --- sensor mount -----------------------------------------------------------------------------
+
+
+def test_sensor_mount_rotation(plan16, rng):
+    """With the sensor rotated on the flange, the fit in S needs --sensor-mount."""
+    from dentical.io.units import pose_si_from_mecademic
+    from dentical.kinematics.rotations import transform_from_pose
+
+    T_FS = transform_from_pose(pose_si_from_mecademic([0, 0, 12, 0, 0, 30]))
+    ds = synth_static(plan16.q, seed=4, T_flange_sensor=T_FS, **IDEAL)
+    R_BF = T_base_flange(meca500_r3(), ds.q)[:, :3, :3]
+    good = G.fit_gravity(R_BF @ T_FS[:3, :3], ds.wrench)
+    np.testing.assert_allclose(good.params.com, TRUE.com, atol=4 * good.sigma["com"].max())
+    assert abs(good.params.mass - TRUE.mass) < 4 * good.sigma["mass"]
+    # ignoring the 30° mount: the residuals grow far beyond the noise
+    bad = G.fit_gravity(R_BF, ds.wrench)
+    assert bad.rms_force > 10 * good.rms_force
+
+
+def test_tilt_model_sigma_is_honest_over_seeds(plan16):
+    """The Gauss–Newton covariance of the tilt model: z-scores over 80 seeds have std ≈ 1."""
+    tilt = Rotation.from_euler("XYZ", [0.8, -0.6, 0], degrees=True).as_matrix()
+    gB = tuple(tilt @ np.array(G_BASE))
+    truth = GravityParams(TRUE.mass, TRUE.com, TRUE.force_bias, TRUE.torque_bias, gB)
+    R = T_base_flange(meca500_r3(), plan16.q)[:, :3, :3]
+    rng = np.random.default_rng(11)
+    z = []
+    for _ in range(80):
+        W = gravity_wrench(R, truth)
+        W[:, :3] += rng.normal(0, 0.002, (16, 3))
+        W[:, 3:] += rng.normal(0, 7e-5, (16, 3))
+        f = G.fit_gravity(R, W, model="tilt")
+        z.append(np.concatenate([
+            (_theta(f.params) - _theta(truth)) / _sig(f),
+            [(np.degrees(f.tilt) - 1.0) / np.degrees(f.sigma["tilt"])],
+        ]))
+    std = np.asarray(z).std(axis=0)
+    assert np.all((std > 0.7) & (std < 1.35)), std
