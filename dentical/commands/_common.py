@@ -139,3 +139,25 @@ def check_output_path(output: str | None) -> None:
         parent = Path(output).parent
         if str(parent) and not parent.exists():
             raise InputError(f"{output}: directory {parent} does not exist")
+
+
+def trf_from_options(trf: str | None, profile_path: str | None, strict: bool = True):
+    """The tool frame as SetTrf values (mm, deg): ``--trf``, else ``[axis].settrf`` of the profile.
+
+    Returns None when neither gives one. With ``strict``, a profile without a usable
+    ``[axis].settrf`` is an error (the user asked for it); otherwise it is ignored.
+    """
+    if trf is not None:
+        return parse_floats(trf, 6, "--trf")
+    if profile_path is None:
+        return None
+    from dentical.io.profile import load_profile
+
+    axis = load_profile(profile_path, must_exist=strict).get("axis")
+    v = axis.get("settrf") if isinstance(axis, dict) else None
+    if isinstance(v, list) and len(v) == 6:
+        return [float(x) for x in v]
+    if strict:
+        what = "no [axis] section" if axis is None else "[axis] has no settrf = [x, y, z, α, β, γ]"
+        raise InputError(f"{profile_path}: {what} (run 'dentical axis --profile' first)")
+    return None

@@ -14,6 +14,7 @@ from dentical.commands._common import (
     output_option,
     parse_floats,
     robot_model_option,
+    trf_from_options,
     trf_option,
     warn,
 )
@@ -32,21 +33,6 @@ def _mount(text):
 
     vals = [0.0] * 6 if text is None else parse_floats(text, 6, "--sensor-mount")
     return vals, transform_from_pose(pose_si_from_mecademic(vals))
-
-
-def _trf_from(trf, profile):
-    """Tool frame: ``--trf``, else the profile's ``[axis].settrf``, else None (mm, deg)."""
-    if trf is not None:
-        return parse_floats(trf, 6, "--trf")
-    if profile:
-        from dentical.io.profile import load_profile
-
-        axis = load_profile(profile).get("axis", {})
-        if isinstance(axis, dict) and "settrf" in axis:
-            v = axis["settrf"]
-            if isinstance(v, list) and len(v) == 6:
-                return [float(x) for x in v]
-    return None
 
 
 # --- gravity-fit --------------------------------------------------------------------------------
@@ -270,7 +256,7 @@ def gravity_plan(count, box, margin_deg, max_tool_up_deg, noise_force, noise_tor
     if np.any(lo >= hi):
         raise InputError(f"--box {box}: need XMIN<XMAX, YMIN<YMAX, ZMIN<ZMAX")
     _, T_FS = _mount(sensor_mount)
-    trf_v = _trf_from(trf, profile)
+    trf_v = trf_from_options(trf, profile, strict=False)
     T_FT = None if trf_v is None else T_flange_tool_from_trf(pose_si_from_mecademic(trf_v))
     robot = load_robot_model(robot_model)
     plan = plan_gravity_poses(

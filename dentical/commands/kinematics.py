@@ -14,6 +14,7 @@ from dentical.commands._common import (
     output_option,
     parse_floats,
     robot_model_option,
+    trf_from_options,
     trf_option,
     warn,
 )
@@ -32,20 +33,6 @@ def _robot(path):
 
 def _joints(text: str, robot) -> list[float]:
     return parse_floats(text, robot.n, "--joints")
-
-
-def _trf(text, profile_path=None):
-    """--trf values (mm, deg); without them, the profile's [axis].settrf if a profile is given."""
-    if text is not None:
-        return parse_floats(text, 6, "--trf")
-    if profile_path is None:
-        return None
-    from dentical.io.profile import get_section, load_profile
-
-    axis = get_section(load_profile(profile_path, must_exist=True), "axis", source=profile_path)
-    if "settrf" not in axis or len(axis["settrf"]) != 6:
-        raise InputError(f"{profile_path}: [axis] has no settrf = [x, y, z, alpha, beta, gamma]")
-    return [float(v) for v in axis["settrf"]]
 
 
 profile_option = click.option(
@@ -80,7 +67,7 @@ def fk(joints, joints_file, trf, profile_path, robot_model, as_json, output):
         raise InputError("give exactly one of --joints J1,...,J6 or --joints-file FILE")
     check_output_path(output)
     robot = _robot(robot_model)
-    trf_v = _trf(trf, profile_path)
+    trf_v = trf_from_options(trf, profile_path)
     from dentical.kinematics.api import forward_kinematics
 
     if joints is not None:
@@ -165,7 +152,7 @@ def jacobian_cmd(joints, frame, trf, profile_path, robot_model, as_json, output)
     """
     check_output_path(output)
     robot = _robot(robot_model)
-    trf_v = _trf(trf, profile_path)
+    trf_v = trf_from_options(trf, profile_path)
     from dentical.kinematics.api import jacobian_at
 
     res = jacobian_at(robot, _joints(joints, robot), frame, trf_v)
