@@ -54,17 +54,33 @@ def fk_and_jacobian(
     q = _as_q(robot, q)
     batch = q.shape[:-1]
     n = robot.n
-    theta = (q + robot.offsets).reshape(-1, n).T  # (n, N): batch axis last for speed
-    N = theta.shape[1]
-    Rs, ps = joint_frames_soa(robot, theta)
     T_end = robot.T_last_flange
     if T_flange_tool is not None:
         T_end = T_end @ np.asarray(T_flange_tool, dtype=float)
+    theta = (q + robot.offsets).reshape(-1, n).T  # (n, N): batch axis last for speed
+    N = theta.shape[1]
+    T = np.empty((N, 4, 4))
+    J = np.empty((N, 6, n))
+    # blocks small enough for the temporaries to stay in cache: about 2x faster at large N
+    for start in range(0, N, CHUNK):
+        stop = min(start + CHUNK, N)
+        _fk_and_jacobian_soa(robot, theta[:, start:stop], T_end, frame, T[start:stop], J[start:stop])
+    return T.reshape(batch + (4, 4)), J.reshape(batch + (6, n))
+
+
+#: configurations per block in :func:`fk_and_jacobian`
+CHUNK = 4096
+
+
+def _fk_and_jacobian_soa(robot, theta, T_end, frame, T_out, J_out) -> None:
+    """One block of :func:`fk_and_jacobian`: ``theta`` (n, N) → fills T_out (N,4,4), J_out (N,6,n)."""
+    n = robot.n
+    Rs, ps = joint_frames_soa(robot, theta)
     cols = Rs[-1]
     Re = np.stack([_combine(cols, T_end[:3, k]) for k in range(3)], axis=1)  # (3, 3, N)
     dp = _combine(cols, T_end[:3, 3])
     pe = ps[-1] + dp if dp is not None else ps[-1]
-    J = np.empty((6, n, N))
+    J = np.empty((6, n, theta.shape[1]))
     for i in range(n):
         z = Rs[i][2]
         r = pe - ps[i]
@@ -80,12 +96,11 @@ def fk_and_jacobian(
     elif frame == "analytic":
         Ei = euler_rate_matrix_inverse(euler_xyz_from_matrix(np.moveaxis(Re, -1, 0)))
         J[3:] = np.einsum("Nkj,jiN->kiN", Ei, J[3:])
-    T = np.zeros((N, 4, 4))
-    T[:, :3, :3] = np.moveaxis(Re, -1, 0)
-    T[:, :3, 3] = pe.T
-    T[:, 3, 3] = 1.0
-    J = np.moveaxis(J, -1, 0)
-    return T.reshape(batch + (4, 4)), J.reshape(batch + (6, n))
+    T_out[:, :3, :3] = np.moveaxis(Re, -1, 0)
+    T_out[:, :3, 3] = pe.T
+    T_out[:, 3, :3] = 0.0
+    T_out[:, 3, 3] = 1.0
+    J_out[...] = np.moveaxis(J, -1, 0)
 
 
 def jacobian(

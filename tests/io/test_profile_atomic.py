@@ -98,3 +98,16 @@ def test_profile_show_keeps_brackets(tmp_path):
     assert "[tcp]" in r.stdout and "[tcp.long]" in r.stdout and "[not markup]" in r.stdout
     r = CliRunner().invoke(cli, ["profile", "show", str(p), "--json"])
     assert __import__("json").loads(r.stdout)["tcp"]["long"]["tcp_mm"] == [79.9, 0.1, 77.9]
+
+
+def test_atomic_write_uses_ordinary_file_mode(tmp_path):
+    umask = os.umask(0o022)
+    try:
+        p = tmp_path / "new.csv"
+        write_text_atomic(p, "a\n")
+        assert (p.stat().st_mode & 0o777) == 0o644
+        os.chmod(p, 0o600)
+        write_text_atomic(p, "b\n")
+        assert (p.stat().st_mode & 0o777) == 0o600  # an existing file keeps its mode
+    finally:
+        os.umask(umask)
