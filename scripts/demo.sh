@@ -14,10 +14,47 @@ dentical fk --joints 0,0,0,0,90,0 --trf 79.9,0.1,77.9,0,0,0
 step "Jacobian in the tool frame, and a wrist singularity"
 dentical jacobian --joints 10,-20,30,0,45,0 --frame tool --trf 79.9,0.1,77.9,0,0,0
 dentical jacobian --joints 0,0,0,0,0,0 --json | python3 -c 'import json,sys; d=json.load(sys.stdin); print("sigma_min", d["sigma_min"], "near", d["singularity"]["near"])'
+step "Cross-check: numpy vs sympy-generated code vs Pinocchio vs finite differences"
+dentical kinematics check --n 200
 
 # --- section:tcp ---
+step "TCP of the long (working) file from 12 touches; saved as [tcp.long], residual plot"
+dentical tcp data/sample_poses/tcp_long_12.csv --profile out/dentibot.toml --name long \
+  --plot out/tcp_long_residuals.png -o out/tcp_long.json
+step "TCP of the short file (the same recording as joints would give the same tip)"
+dentical tcp data/sample_poses/tcp_short_12.csv --profile out/dentibot.toml --name short --json \
+  | python3 -c 'import json,sys; d=json.load(sys.stdin); print("short tip", [round(v, 3) for v in d["tcp"]], "mm, 1σ", [round(v, 3) for v in d["sigma_tcp"]], "mm")'
+step "The design document's 4-point set: it works, with a warning and a wider 1σ"
+dentical tcp data/sample_poses/tcp_4pose.csv --json \
+  | python3 -c 'import json,sys; d=json.load(sys.stdin); print("4-pose tip", [round(v, 3) for v in d["tcp"]], "mm, 1σ", [round(v, 3) for v in d["sigma_tcp"]], "mm")'
+step "A third of the touches slipped: flagged by default, rejected with --robust"
+dentical tcp data/sample_poses/tcp_outliers_12.csv --json > /dev/null
+dentical tcp data/sample_poses/tcp_outliers_12.csv --robust --plot out/tcp_outliers_residuals.png
+step "Insertion axis from [tcp.long] and [tcp.short] → SetTrf line, saved as [axis]"
+dentical axis --profile out/dentibot.toml
+step "Three file lengths fitted as a line: a tighter angle"
+dentical axis --tips data/sample_poses/tcp_short_12.csv:21 --tips data/sample_poses/tcp_long_12.csv:25 \
+  --tips data/sample_poses/tcp_xlong_12.csv:31 --tip 25 --json \
+  | python3 -c 'import json,sys; d=json.load(sys.stdin); print(d["settrf"], " 1σ %.2f deg" % d["sigma_deg"])'
 
 # --- section:gravity ---
+step "Plan 16 static poses for the gravity fit: tip (TRF from [axis]) in a box, no singularities"
+dentical gravity-plan -k 16 --profile out/dentibot.toml -o out/gravity_poses.csv
+step "Fit tool weight and sensor bias on the 16-pose sample; saved as [gravity], residual plot"
+dentical gravity-fit data/sample_gravity/static.csv --profile out/dentibot.toml \
+  --plot out/gravity_residuals.png
+step "Check on poses the fit has not seen (--holdout 3), and a base-tilt check (--model tilt)"
+dentical gravity-fit data/sample_gravity/static.csv --holdout 3 --json \
+  | python3 -c 'import json,sys; d=json.load(sys.stdin); h=d["holdout"]; print("fit RMS %.1f mN, held-out poses %s RMS %.1f mN" % (1e3*d["rms_force_N"], h["poses"], 1e3*h["rms_force_N"]))'
+dentical gravity-fit data/sample_gravity/static.csv --model tilt --json \
+  | python3 -c 'import json,sys; d=json.load(sys.stdin); print("base tilt %.2f ± %.2f deg (none simulated)" % (d["tilt_deg"], d["sigma"]["tilt_deg"]))'
+step "A drifting bias, fitted with --drift (true drift 3, -2, 4 mN/min)"
+dentical gravity-fit data/sample_gravity/static_drift.csv --drift --json \
+  | python3 -c 'import json,sys; d=json.load(sys.stdin)["drift"]; print("force drift", [round(v, 1) for v in d["force_mN_per_min"]], "± %.1f mN/min" % d["sigma_force_mN_per_min"][0])'
+step "Refused: every pose a spin of J1 about the vertical (rank 6/10)"
+printf 'j1,j2,j3,j4,j5,j6,fx,fy,fz,tx,ty,tz\n' > out/gravity_spin.csv
+for j1 in -60 -30 0 30 60; do printf '%s,10,20,30,40,50,0.1,0.2,-1.6,0.01,0.02,0\n' "$j1" >> out/gravity_spin.csv; done
+dentical gravity-fit out/gravity_spin.csv || echo "(exit $?, as intended)"
 
 step "Calibration profile carried to the next step"
 if [ -f out/dentibot.toml ]; then dentical profile show out/dentibot.toml; fi
