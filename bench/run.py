@@ -28,9 +28,9 @@ def main() -> int:
     for r in rows:
         table.add_row(
             r["suite"], r["figure"], f"{r['median']:.3g} {r['unit']}",
-            f"≤ {r['goal']:.3g} {r['unit']}", "yes" if r["ok"] else "[red]NO[/red]",
+            f"≤ {r['goal']:g} {r['unit']}", "yes" if r["ok"] else "[red]NO[/red]",
         )
-    Console().print(table)
+    Console(width=160).print(table)
     if "--json" in sys.argv:
         print(json.dumps(rows, indent=2))
     return 0
