@@ -111,6 +111,12 @@ class DenticalGroup(LazyGroup):
             _fail(str(exc), exc.exit_code)
         except BrokenPipeError:
             sys.exit(0)
+        except (ConnectionError, TimeoutError) as exc:
+            _fail(f"device unreachable: {exc.strerror or exc}", 3)
+        except OSError as exc:
+            # the file system said no (missing directory, permission, full disk): a user problem
+            where = f"{exc.filename}: " if exc.filename else ""
+            _fail(f"{where}{exc.strerror or exc}", 2)
         except KeyboardInterrupt:
             _fail("interrupted", 130)
         except Exception as exc:  # noqa: BLE001 - the last line of defence: no tracebacks

@@ -174,3 +174,15 @@ def test_tool_frame_from_profile(run, tmp_path):
     update_profile(empty, "tcp.default", {"tcp_mm": [1.0, 2.0, 3.0]})
     r = run("jacobian", "--joints", "0,0,0,0,90,0", "--profile", str(empty))
     assert r.exit_code == 2 and r"no [axis] section" in r.stderr
+
+
+def test_file_system_errors_are_one_line(run, tmp_path):
+    blocker = tmp_path / "a-file"
+    blocker.write_text("not a directory")
+    r = run("synth", "tcp", str(blocker / "sub"))  # mkdir under a file: an OSError deep inside
+    assert r.exit_code == 2, r.output
+    assert r.stderr.startswith(f"dentical: error: {blocker}") and r.stderr.count("\n") == 1
+    r = run("fk", "--joints-file", "-", "-o", "/proc/nope/poses.csv",
+            input="j1,j2,j3,j4,j5,j6\n0,0,0,0,0,0\n")
+    assert r.exit_code == 2 and "does not exist" in r.stderr
+    assert "Traceback" not in r.output
