@@ -15,12 +15,15 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from dentical.calibration.tcp import MAX_POSITION, TIP_PLAUSIBLE, tip_plausibility_warning
 from dentical.errors import GeometryError, InputError
 
 #: tips closer than this (m) cannot give a direction
 MIN_SEPARATION = 1.0e-3
 #: a predicted 1σ axis angle above this (rad) means the tips are effectively identical
 MAX_SIGMA = math.radians(10.0)
+#: a line fit whose tips move less than this per unit of file length has no direction
+MIN_SCALE = 0.01
 #: |β| above this (rad) warns: α and the γ = 0 convention become ill-defined near ±90°
 BETA_WARN = math.radians(80.0)
 
@@ -103,6 +106,41 @@ def angle_jacobian(d: np.ndarray) -> np.ndarray:
     return J
 
 
+def _check_tips(P: np.ndarray) -> list[str]:
+    """Refuse non-finite or absurd tips (m, shape (N, 3)); warn about implausible ones."""
+    if not np.all(np.isfinite(P)) or np.abs(P).max() > MAX_POSITION:
+        raise InputError(
+            f"a tip over {MAX_POSITION:g} m from the flange is not a tool tip: give tips in mm"
+        )
+    return list(dict.fromkeys(w for w in map(tip_plausibility_warning, P) if w))
+
+
+def _units_hint(P: np.ndarray) -> str:
+    """Appended to a refusal when the tips (m, (N, 3)) sit on the flange: metres given as mm."""
+    near = float(np.linalg.norm(P, axis=1).max())
+    if near >= TIP_PLAUSIBLE[0]:
+        return ""
+    return f"; the tips are within {near * 1e3:.3g} mm of the flange: were they given in metres?"
+
+
+def _direction_warnings(deeper: np.ndarray, shallower: np.ndarray) -> list[str]:
+    """Warn when the axis points back toward the flange: a swapped long/short pair.
+
+    ``deeper``, ``shallower``: tips (m, flange frame) of the longer and the shorter file.
+
+    A longer file's tip sticks out farther from the handpiece, hence from the flange origin:
+    the deeper tip is the farther one. If not, tool +z would pull the file out of the canal.
+    """
+    if np.linalg.norm(deeper) < np.linalg.norm(shallower):
+        return [
+            f"the longer file's tip is nearer the flange ({np.linalg.norm(deeper) * 1e3:.1f} mm) "
+            f"than the shorter one's ({np.linalg.norm(shallower) * 1e3:.1f} mm), so tool +z "
+            f"would point out of the canal: check that --long/--short (or the --tips lengths) "
+            f"are not swapped"
+        ]
+    return []
+
+
 def _direction_covariance(diff: np.ndarray, cov_diff: np.ndarray) -> np.ndarray:
     """Covariance of ``diff/|diff|`` from that of ``diff`` (first order)."""
     n = float(np.linalg.norm(diff))
@@ -180,25 +218,30 @@ def axis_from_tips(
 
     Raises
     ------
+    InputError
+        Tips over ``MAX_POSITION`` from the flange (units), or a bad ``tip``.
     GeometryError
-        Identical or nearly identical tips.
+        Identical or nearly identical tips, or a 1σ axis angle over 10°.
     """
     L = np.asarray(tip_long, float).reshape(3)
     S = np.asarray(tip_short, float).reshape(3)
     if tip not in ("long", "short"):
         raise InputError(f"--tip must be long or short, got {tip!r}")
+    P = np.array([L, S])
+    warnings = _check_tips(P)
     diff = L - S
     sep = float(np.linalg.norm(diff))
     if sep < MIN_SEPARATION:
         raise GeometryError(
             f"the long and short tips are only {sep * 1e3:.3f} mm apart (need "
             f"{MIN_SEPARATION * 1e3:.0f} mm or more): use files of different lengths, ideally "
-            f"10 mm or more apart"
+            f"10 mm or more apart{_units_hint(P)}"
         )
     cov_dir = None
     if cov_long is not None and cov_short is not None:
         cov_dir = _direction_covariance(diff, np.asarray(cov_long) + np.asarray(cov_short))
-    return _finish(diff / sep, L if tip == "long" else S, cov_dir, gamma, sep, None, [])
+    warnings += _direction_warnings(L, S)
+    return _finish(diff / sep, L if tip == "long" else S, cov_dir, gamma, sep, None, warnings)
 
 
 def fit_axis_line(
@@ -214,6 +257,8 @@ def fit_axis_line(
     Fits ``tip_k = a + L_k·v`` by (generalised) least squares and returns the direction
     ``v/|v|``. Its covariance is ``J·Cov(v)·Jᵀ`` with ``Cov(v)`` from the tips' covariances
     when all are given, or from the residuals (σ̂² = ‖r‖²/(3N − 6)) with three or more tips.
+    A singular tip covariance (a tip given as exact) admits no weights: the fit is then
+    ordinary least squares and the covariances are propagated through it.
 
     Parameters
     ----------
@@ -228,6 +273,15 @@ def fit_axis_line(
     tip : {"long", "short"} or float
         ``SetTrf`` position: the tip of the longest or of the shortest file, or of the file
         with this length (m).
+
+    Raises
+    ------
+    InputError
+        Fewer than 2 tips, equal lengths, no file of the ``tip`` length, tips over
+        ``MAX_POSITION`` from the flange.
+    GeometryError
+        Extreme tips under 1 mm apart, tips that do not move with the length, or a 1σ axis
+        angle over 10°.
     """
     P = np.asarray(tips, float).reshape(-1, 3)
     Lk = np.asarray(lengths, float).reshape(-1)
@@ -244,6 +298,7 @@ def fit_axis_line(
             given = ", ".join(f"{v * 1e3:g}" for v in Lk)
             raise InputError(f"--tip {float(tip) * 1e3:g}: no single file of that length ({given} mm)")
         work = int(match[0])
+    warnings = _check_tips(P)
     span = float(Lk.max() - Lk.min())
     if span <= 0:
         raise InputError("the file lengths are all equal: the axis needs files of different lengths")
@@ -252,6 +307,7 @@ def fit_axis_line(
         raise GeometryError(
             f"the tips of the longest and shortest files are only {sep * 1e3:.3f} mm apart "
             f"(need {MIN_SEPARATION * 1e3:.0f} mm or more): check the files and lengths"
+            f"{_units_hint(P)}"
         )
     # unknowns [a; v]; rows per tip: [I, L_k·I]
     H = np.zeros((3 * N, 6))
@@ -259,23 +315,39 @@ def fit_axis_line(
         H[3 * k : 3 * k + 3, :3] = np.eye(3)
         H[3 * k : 3 * k + 3, 3:] = Lk[k] * np.eye(3)
     y = P.reshape(-1)
-    if covs is not None:
+    HtH_inv = np.linalg.inv(H.T @ H)  # regular: the lengths are not all equal
+    C = None if covs is None else np.asarray(covs, float).reshape(N, 3, 3)
+    eig = None if C is None else np.linalg.eigvalsh(C)  # (N, 3), ascending
+    if eig is not None and np.all(eig[:, 0] > 1e-12 * eig.max()):
+        # generalised least squares, weights Cov(tip_k)⁻¹ (block diagonal)
         W = np.zeros((3 * N, 3 * N))
         for k in range(N):
-            W[3 * k : 3 * k + 3, 3 * k : 3 * k + 3] = np.linalg.pinv(np.asarray(covs[k]))
+            W[3 * k : 3 * k + 3, 3 * k : 3 * k + 3] = np.linalg.inv(C[k])
         HtWH = H.T @ W @ H
         x = np.linalg.solve(HtWH, H.T @ W @ y)
         cov_x = np.linalg.inv(HtWH)
     else:
-        x = np.linalg.lstsq(H, y, rcond=None)[0]
+        x = HtH_inv @ (H.T @ y)
         cov_x = None
-        if N >= 3:
+        if C is not None:
+            # a singular covariance (a tip known exactly) admits no weights: ordinary least
+            # squares, with the tips' covariance propagated through it (sandwich form)
+            Sigma = np.zeros((3 * N, 3 * N))
+            for k in range(N):
+                Sigma[3 * k : 3 * k + 3, 3 * k : 3 * k + 3] = C[k]
+            G = HtH_inv @ H.T
+            cov_x = G @ Sigma @ G.T
+        elif N >= 3:
             r = H @ x - y
             s2 = float(r @ r) / (3 * N - 6)
-            cov_x = s2 * np.linalg.inv(H.T @ H)
+            cov_x = s2 * HtH_inv
     v = x[3:]
     nv = float(np.linalg.norm(v))
-    warnings = []
+    if nv < MIN_SCALE:
+        raise GeometryError(
+            f"the tips move only {nv:.3g} mm per mm of file length: they do not lie along the "
+            f"lengths given; check the files and lengths"
+        )
     scale = nv
     if abs(nv - 1.0) > 0.1:
         warnings.append(
@@ -283,4 +355,5 @@ def fit_axis_line(
             f"given after each file"
         )
     cov_dir = _direction_covariance(v, cov_x[3:, 3:]) if cov_x is not None else None
+    warnings += _direction_warnings(P[np.argmax(Lk)], P[np.argmin(Lk)])
     return _finish(v / nv, P[work], cov_dir, gamma, sep, scale, warnings)

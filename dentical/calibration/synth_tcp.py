@@ -19,7 +19,7 @@ import numpy as np
 from dentical.kinematics.forward import T_base_flange
 from dentical.kinematics.jacobian import fk_and_jacobian, singularity_report
 from dentical.kinematics.robot import SerialRobot, meca500_r3
-from dentical.kinematics.rotations import matrix_from_euler_xyz
+from dentical.kinematics.rotations import matrix_from_euler_xyz, skew
 
 DEG = math.pi / 180.0
 
@@ -47,7 +47,7 @@ def axis_direction(alpha: float, beta: float) -> np.ndarray:
 def _rotvec_matrix(axis: np.ndarray, angle: float) -> np.ndarray:
     """Rodrigues: rotation by ``angle`` (rad) about unit ``axis``."""
     a = np.asarray(axis, dtype=float) / np.linalg.norm(axis)
-    K = np.array([[0, -a[2], a[1]], [a[2], 0, -a[0]], [-a[1], a[0], 0]])
+    K = skew(a)
     return np.eye(3) + math.sin(angle) * K + (1 - math.cos(angle)) * (K @ K)
 
 

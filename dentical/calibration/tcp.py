@@ -49,8 +49,16 @@ MEDIAN_CHI3 = math.sqrt(2.365974)
 OUTLIER_FLOOR = 5e-6
 #: RANSAC hypotheses (3-pose sets) drawn; all sets are tried when there are fewer
 RANSAC_SETS = 200
+#: a 3-pose RANSAC set whose smallest eigenvalue of I − R̄ᵀR̄ is below this (rotations within a
+#: few degrees of one axis) cannot give a hypothesis and is skipped
+RANSAC_MIN_EIG = 1e-3
 #: poses compared pairwise for the largest rotation; larger sets use a subset
 SPREAD_PAIRS_MAX = 1000
+#: a flange position farther than this (m) from the base is not a robot pose (wrong units)
+MAX_POSITION = 10.0
+#: a tip closer to the flange origin than this, or farther (m), is implausible for a handpiece:
+#: positions given in metres under mm headers, or recorded with a TRF still set
+TIP_PLAUSIBLE = (5e-3, 1.0)
 
 
 @dataclass(frozen=True)
@@ -139,18 +147,23 @@ class TcpResult:
         """A short human verdict, e.g. ``"good: 1σ 0.012 mm"``."""
         s = float(self.principal_sigma[0])
         grade = "good" if s <= GOOD_SIGMA else ("fair" if s <= POOR_SIGMA else "poor")
-        text = f"{grade}: 1σ {s * 1e3:.3f} mm"
         advice = []
+        if tip_plausibility_warning(self.tcp):  # a precise answer to the wrong question
+            grade = "poor"
+            advice.append(f"tip {np.linalg.norm(self.tcp) * 1e3:.3g} mm from the flange, check units")
+        text = f"{grade}: 1σ {s * 1e3:.3f} mm"
         if grade != "good":
             if self.condition > POOR_CONDITION:
                 u = self.principal_directions[:, 0]
                 advice.append(
-                    f"rotations mostly about flange axis {_fmt_dir(u)}, add tilted poses"
+                    f"rotations mostly about flange axis {format_direction(u)}, add tilted poses"
                 )
             elif self.n_used < FEW_POSES:
                 advice.append(f"only {self.n_used} poses, add more")
             else:
                 advice.append(f"touch noise σ̂ {self.sigma * 1e3:.3f} mm, check the tip does not slip")
+        if grade == "good" and self.n_used < FEW_POSES:
+            advice.append(f"only {self.n_used} poses, 12 give a surer figure")
         if self.max_rotation < MIN_SPREAD:
             advice.append(f"spread only {math.degrees(self.max_rotation):.1f}°")
         if len(self.outliers):
@@ -161,12 +174,38 @@ class TcpResult:
         return text + ("; " + "; ".join(advice) if advice else "")
 
 
-def _fmt_dir(u: np.ndarray) -> str:
+def format_direction(u: np.ndarray) -> str:
+    """``"(x, y, z)"`` of a unit axis, signed so that its largest component is positive."""
     u = np.asarray(u, dtype=float)
     k = int(np.argmax(np.abs(u)))
     if u[k] < 0:  # a direction and its opposite are the same axis; show the positive one
         u = -u
     return "(" + ", ".join(f"{v + 0.0:.3f}" for v in u) + ")"
+
+
+def tip_plausibility_warning(tip: np.ndarray) -> str | None:
+    """A warning when a tip (m, flange frame) is implausibly near or far from the flange."""
+    dist = float(np.linalg.norm(tip))
+    lo, hi = TIP_PLAUSIBLE
+    if lo <= dist <= hi:
+        return None
+    return (
+        f"the tip is {dist * 1e3:.3g} mm from the flange origin, which no handpiece gives: "
+        f"check the units (mm; a CSV in metres needs the columns x_m,y_m,z_m) and that the "
+        f"poses were recorded after SetTrf(0,0,0,0,0,0)"
+    )
+
+
+def _check_positions(p: np.ndarray, where: list[str] | None) -> None:
+    """Refuse flange positions no robot reaches (typically a unit mistake); p is (N, 3), m."""
+    far = np.flatnonzero(np.abs(p).max(axis=1) > MAX_POSITION)
+    if len(far):
+        i = int(far[0])
+        at = where[i] if where else f"row {i}"
+        raise GeometryError(
+            f"{at}: flange position {np.abs(p[i]).max() * 1e3:.3g} mm from the base is not a "
+            f"robot pose (over {MAX_POSITION:g} m); check the units of x, y, z"
+        )
 
 
 def split_transforms(T_base_flange: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -241,7 +280,8 @@ def solve_subtract_first(R: np.ndarray, p: np.ndarray) -> np.ndarray:
 
 def residual_vectors(R: np.ndarray, p: np.ndarray, t: np.ndarray, c: np.ndarray) -> np.ndarray:
     """``R_i·t + p_i − c``, shape (N, 3) (m)."""
-    return np.einsum("nij,j->ni", R, t) + (p - c)
+    # one (3N × 3)·(3,) product: several times faster than the batched einsum
+    return (np.ascontiguousarray(R).reshape(-1, 3) @ t).reshape(-1, 3) + (p - c)
 
 
 def max_rotation_between(R: np.ndarray) -> float:
@@ -268,19 +308,23 @@ def max_rotation_between(R: np.ndarray) -> float:
 def _check_geometry(M: np.ndarray, n: int, where: str = "") -> tuple[np.ndarray, np.ndarray]:
     """Eigen-decomposition of ``I − R̄ᵀR̄ = M/n``, refusing unobservable directions."""
     w, V = np.linalg.eigh(M / n)
+    if w[1] < RANK_EPS:  # two unobservable directions: the orientations do not differ at all
+        raise GeometryError(
+            f"the poses{where} all have (nearly) the same orientation, so the tip cannot be "
+            f"found; tilt the tool 30° or more about the tip in three directions"
+        )
     if w[0] < RANK_EPS:
         u = V[:, 0]
         raise GeometryError(
-            f"rank-deficient poses{where}: the tip along flange direction {_fmt_dir(u)} cannot be "
+            f"rank-deficient poses{where}: the tip along flange direction {format_direction(u)} cannot be "
             f"observed (every rotation is about that axis); add poses tilted 30° or more about "
             f"another axis"
         )
     return w, V
 
 
-def _stats(
-    R: np.ndarray, p: np.ndarray, used: np.ndarray, t: np.ndarray, c: np.ndarray, M: np.ndarray
-):
+def _stats(R: np.ndarray, p: np.ndarray, used: np.ndarray, t: np.ndarray, c: np.ndarray):
+    """Residual vectors (N, 3) and lengths (N,) of every pose, σ̂ and n over the poses used."""
     r = residual_vectors(R, p, t, c)
     d = np.linalg.norm(r, axis=1)
     n = int(np.count_nonzero(used))
@@ -324,8 +368,10 @@ def leverages(R: np.ndarray, cov_unit: np.ndarray) -> np.ndarray:
     ``E‖r_i‖² = σ²(3 − h_i)``; for a pose left out of it ``σ²(3 + h_i)``.
     """
     Ctt, Ctc, Ccc = cov_unit[:3, :3], cov_unit[:3, 3:], cov_unit[3:, 3:]
-    # trace(R Ctt Rᵀ) = trace(Ctt) for a rotation; the cross term is 2·trace(R_i·Ctc)
-    return np.trace(Ctt) + np.trace(Ccc) - 2.0 * np.einsum("nij,ji->n", R, Ctc)
+    # trace(R Ctt Rᵀ) = trace(Ctt) for a rotation; the cross term is 2·trace(R_i·Ctc), which is
+    # the dot product of the flattened R_i with the flattened Ctcᵀ
+    F = np.asarray(R).reshape(-1, 9)
+    return np.trace(Ctt) + np.trace(Ccc) - 2.0 * (F @ Ctc.T.reshape(9))
 
 
 class _MaskedSums:
@@ -368,9 +414,7 @@ def _studentised_inliers(S: _MaskedSums, used: np.ndarray, threshold: float | No
     if 3 * n - 6 <= 0:
         return used.copy()
     s2 = float(np.sum(d2[used])) / (3 * n - 6)
-    C = _covariance(M, Rbar, n, 1.0)
-    # leverage h_i = trace(A_i·C·A_iᵀ), A_i = [R_i | −I] (see :func:`leverages`)
-    h = np.trace(C[:3, :3]) + np.trace(C[3:, 3:]) - 2.0 * (S.F @ C[:3, 3:].T.reshape(9))
+    h = leverages(S.F, _covariance(M, Rbar, n, 1.0))
     expected = np.where(used, 3.0 - h, 3.0 + h) / 3.0  # E‖r_i‖²/(3σ²)
     cut2 = np.maximum(OUTLIER_K**2 * s2 * np.clip(expected, 1e-3, None), OUTLIER_FLOOR**2)
     return d2 < cut2
@@ -413,7 +457,7 @@ def ransac_inliers(
     Rc, pc = Rt - Rbar[:, None], pt - pbar[:, None]
     M = np.einsum("kmai,kmaj->kij", Rc, Rc)
     rhs = -np.einsum("kmai,kma->ki", Rc, pc)
-    good = np.linalg.eigvalsh(M / 3.0)[:, 0] > 1e-3  # a 3-pose set spread over a few degrees
+    good = np.linalg.eigvalsh(M / 3.0)[:, 0] > RANSAC_MIN_EIG
     if not np.any(good):
         return np.ones(N, bool)
     M, rhs, Rbar, pbar = M[good], rhs[good], Rbar[good], pbar[good]
@@ -484,8 +528,9 @@ def solve_tcp(
     Raises
     ------
     GeometryError
-        Fewer than 3 poses, a direction of the tip that the rotations cannot observe, or a
-        spread below ``min_spread`` without ``force``.
+        Fewer than 3 poses, a flange position over :data:`MAX_POSITION` from the base, a
+        direction of the tip that the rotations cannot observe, or a spread below
+        ``min_spread`` without ``force``.
     """
     R, p = split_transforms(T_base_flange)
     R, p = np.ascontiguousarray(R), np.ascontiguousarray(p)
@@ -495,6 +540,7 @@ def solve_tcp(
             f"{N} pose(s): a TCP needs at least {MIN_POSES} (better 12) touches of one point "
             f"in orientations tilted 30° or more"
         )
+    _check_positions(p, where)
     warnings: list[str] = []
     used = np.ones(N, bool)
     # geometry of the whole set first: a degenerate set must be refused, not "cleaned"
@@ -522,7 +568,7 @@ def solve_tcp(
         if not force:
             raise GeometryError(msg)
         warnings.append(msg.replace(" (or pass --force)", ""))
-    r, d, sigma, n = _stats(R, p, used, t, c, M)
+    r, d, sigma, n = _stats(R, p, used, t, c)
     du = d[used]
     cov = _covariance(M, Ru.mean(axis=0), n, sigma)
     ev, evec = np.linalg.eigh(cov[:3, :3])
@@ -535,6 +581,9 @@ def solve_tcp(
     else:
         # the same classification --robust would reject by, but the answer keeps every pose
         outliers = np.flatnonzero(~ransac_inliers(R, p, threshold=threshold, seed=seed))
+    implausible = tip_plausibility_warning(t)
+    if implausible:
+        warnings.append(implausible)
     if n < FEW_POSES:
         warnings.append(
             f"only {n} poses: the uncertainty figures rest on {3 * n - 6} degrees of freedom; "
@@ -543,7 +592,7 @@ def solve_tcp(
     if principal_sigma[0] > POOR_SIGMA:
         warnings.append(
             f"predicted 1σ of the tip is {principal_sigma[0] * 1e3:.3f} mm along flange "
-            f"direction {_fmt_dir(principal_dirs[:, 0])} (over {POOR_SIGMA * 1e3:.1f} mm)"
+            f"direction {format_direction(principal_dirs[:, 0])} (over {POOR_SIGMA * 1e3:.1f} mm)"
         )
     if len(outliers) and not robust:
         rows = ", ".join(

@@ -47,7 +47,10 @@ def load_tip(src: str, what: str, profile: dict | None, profile_path: str | None
             cov = None
             if "sigma_tcp" in doc and doc["sigma_tcp"] is not None:
                 # the JSON has per-axis 1σ only; the profile keeps the full covariance
-                cov = np.diag(_three(doc["sigma_tcp"], f"{src}: sigma_tcp") ** 2) * 1e-6
+                sig = _three(doc["sigma_tcp"], f"{src}: sigma_tcp")
+                if np.any(sig < 0):
+                    raise InputError(f"{src}: sigma_tcp must not be negative, got {sig.tolist()}")
+                cov = np.diag(sig**2) * 1e-6
             return tip * 1e-3, cov, src
         from dentical.commands.tcp import solve_tcp_file
 
@@ -64,10 +67,21 @@ def load_tip(src: str, what: str, profile: dict | None, profile_path: str | None
         tip = _three(entry["tcp_mm"], f"{profile_path}: [tcp.{src}] tcp_mm") * 1e-3
         cov = None
         if "cov_tcp_mm2" in entry:
-            c = np.asarray(entry["cov_tcp_mm2"], dtype=float)
+            try:
+                c = np.asarray(entry["cov_tcp_mm2"], dtype=float)
+            except (TypeError, ValueError):
+                c = np.full(1, np.nan)
             if c.shape != (3, 3) or not np.all(np.isfinite(c)):
                 raise InputError(f"{profile_path}: [tcp.{src}] cov_tcp_mm2 must be a 3×3 list")
-            cov = c * 1e-6
+            scale = max(float(np.abs(c).max()), 1e-300)
+            if not np.allclose(c, c.T, rtol=0, atol=1e-9 * scale) or (
+                np.linalg.eigvalsh(c)[0] < -1e-9 * scale
+            ):
+                raise InputError(
+                    f"{profile_path}: [tcp.{src}] cov_tcp_mm2 is not a covariance (symmetric, "
+                    f"no negative eigenvalue); run `dentical tcp --profile` again"
+                )
+            cov = 0.5 * (c + c.T) * 1e-6
         return tip, cov, f"{profile_path}: tcp.{src}"
     hint = f" and no [tcp.{src}] in {profile_path}" if profile_path else ""
     raise InputError(f"{what} {src!r}: no such file, not x,y,z in mm{hint}")
@@ -150,6 +164,8 @@ def axis(long_src, short_src, tips, profile, which, gamma_deg, robust, robot_mod
 
     if not math.isfinite(gamma_deg):
         raise InputError(f"--gamma {gamma_deg}: must be finite")
+    if output == "-":  # '-o -' is the JSON on standard output, not JSON and a table
+        output, as_json = None, True
     for path in (output, profile):
         check_output_path(path)
     prof = load_profile(profile) if profile else None

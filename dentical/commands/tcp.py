@@ -52,8 +52,24 @@ def solve_tcp_file(source: str, *, robust: bool = False, force: bool = False,
             where=[f"line {int(n)}" for n in table.lines],
         )
     except GeometryError as exc:
-        raise GeometryError(f"{table.source}: {exc}") from None
+        raise GeometryError(f"{table.source}: {exc}{_radians_hint(table, str(exc))}") from None
     return table, res
+
+
+def _radians_hint(table, message: str) -> str:
+    """A hint when a spread refusal is probably radians read as degrees (all angles ≤ π)."""
+    import math
+
+    import numpy as np
+
+    if "orientation spread" not in message or not table.has("pose"):
+        return ""
+    if any(table.units.get(c) != "deg" for c in ("alpha", "beta", "gamma")):
+        return ""
+    if float(np.max(np.abs(np.degrees(table.poses()[:, 3:])))) > math.pi + 1e-9:
+        return ""
+    return ("; every angle is within ±3.15: if they are radians, name the columns "
+            "alpha_rad,beta_rad,gamma_rad")
 
 
 def tcp_json(res) -> dict:
@@ -154,6 +170,8 @@ def render_human(res, source: str) -> None:
     import numpy as np
     from rich.markup import escape
 
+    from dentical.calibration.tcp import format_direction
+
     con = console()
     source = escape(source)  # a file name like "run[2].csv" is not rich markup
     s = res.sigma_tcp * 1e3
@@ -170,11 +188,9 @@ def render_human(res, source: str) -> None:
         ("σ̂ (touch noise per axis)", f"{fmt(res.sigma * 1e3)} mm"),
     ]
     for k in range(3):
-        u = res.principal_directions[:, k]
-        u = -u if u[np.argmax(np.abs(u))] < 0 else u
         q.append((f"principal 1σ #{k + 1}",
                   f"{fmt(res.principal_sigma[k] * 1e3)} mm along "
-                  f"({', '.join(f'{v + 0.0:.3f}' for v in u)})"))
+                  f"{format_direction(res.principal_directions[:, k])}"))
     q += [
         ("condition (worst/best 1σ)", f"{res.condition:.2f}"),
         ("largest rotation between poses", f"{np.degrees(res.max_rotation):.1f}°"),
@@ -216,21 +232,28 @@ def tcp(poses, robust, force, threshold_mm, profile, name, plot, robot_model, as
         raise InputError(f"--name {name!r}: use letters, digits, '_' or '-'")
     if threshold_mm is not None and not threshold_mm > 0:
         raise InputError(f"--threshold {threshold_mm}: must be a positive distance in mm")
+    if output == "-":  # '-o -' is the JSON on standard output, not JSON and a table
+        output, as_json = None, True
     for path in (output, plot, profile):
         check_output_path(path)
+    if profile:  # a broken profile is refused before any work or output, not after
+        from dentical.io.profile import load_profile
+
+        load_profile(profile)
     table, res = solve_tcp_file(poses, robust=robust, force=force, threshold_mm=threshold_mm,
                                 robot_model=robot_model)
     for w in res.warnings:
         warn(f"{table.source}: {w}")
     doc = tcp_json(res)
-    if profile:
-        from dentical.io.profile import update_profile
-
-        update_profile(profile, f"tcp.{name}", tcp_profile_values(res, table.source))
+    # the plot first: it is the step most likely to fail, and then nothing else is written
     if plot:
         render_plot(res, plot, f"dentical tcp {table.source}: {res.verdict()}")
     if output:
         emit_json(doc, output)
+    if profile:
+        from dentical.io.profile import update_profile
+
+        update_profile(profile, f"tcp.{name}", tcp_profile_values(res, table.source))
     if as_json:
         if not output:
             emit_json(doc)

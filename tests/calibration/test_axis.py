@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 from dentical.calibration.axis import (
@@ -15,7 +15,7 @@ from dentical.calibration.axis import (
     axis_from_tips,
     fit_axis_line,
 )
-from dentical.errors import GeometryError
+from dentical.errors import GeometryError, InputError
 from dentical.kinematics.rotations import matrix_from_euler_xyz
 
 TIP = np.array([79.9, 0.1, 77.9]) * 1e-3
@@ -62,6 +62,10 @@ def test_special_directions(d, alpha_deg, beta_deg):
 
 @settings(max_examples=40)
 @given(v=unit_vectors, dl=st.floats(2e-3, 20e-3), which=st.sampled_from(["long", "short"]))
+@example(v=[0.3, 0.0, -0.9], dl=4e-3, which="long")  # ty = 0 with tz < 0
+@example(v=[0.0, 0.0, -1.0], dl=4e-3, which="long")  # straight back
+@example(v=[1.0, 0.0, 0.0], dl=4e-3, which="short")  # along flange x
+@example(v=[-1.0, 0.0, 0.0], dl=4e-3, which="long")
 def test_axis_from_tips_recovers_direction(v, dl, which):
     d = np.array(v) / np.linalg.norm(v)
     short = TIP - dl * d
@@ -176,3 +180,39 @@ def test_line_fit_wrong_lengths_warn():
     res = fit_axis_line(tips, lengths)
     assert res.scale == pytest.approx(2.0)
     assert any("per mm of file length" in w for w in res.warnings)
+
+
+def test_swapped_pair_warns():
+    d = _z_of(math.radians(3), math.radians(-4))
+    short = TIP - 4e-3 * d
+    assert not axis_from_tips(TIP, short).warnings
+    res = axis_from_tips(short, TIP)  # long and short swapped: the axis points back out
+    assert any("swapped" in w for w in res.warnings)
+    assert res.direction @ d == pytest.approx(-1.0)
+    lengths = np.array([21.0, 25.0]) * 1e-3
+    assert any("swapped" in w for w in fit_axis_line(np.array([TIP, short]), lengths).warnings)
+
+
+def test_absurd_tips_refused_and_metres_hinted():
+    with pytest.raises(InputError, match="not a tool tip"):
+        axis_from_tips(np.array([1e308, 0, 0]), np.array([-1e308, 0, 0]))
+    with pytest.raises(GeometryError, match="given in metres"):
+        axis_from_tips(TIP * 1e-3, (TIP - [0, 0, 4e-3]) * 1e-3)
+    with pytest.raises(GeometryError, match="do not lie along"):
+        # extremes 1 mm apart, but the least-squares slope over the four tips is zero
+        dz = np.array([0.0, 0.0, -4 / 3, 1.0])[:, None] * [0, 0, 1e-3]
+        fit_axis_line(TIP + dz, np.array([21, 22, 28, 29]) * 1e-3)
+
+
+def test_line_fit_with_an_exact_tip():
+    """A zero covariance cannot weight a fit; the result must equal the pair's propagation."""
+    d = _z_of(math.radians(-2), math.radians(5))
+    lengths = np.array([21.0, 25.0]) * 1e-3
+    tips = TIP + np.outer(lengths - 25e-3, d)
+    C = np.eye(3) * (0.02e-3) ** 2
+    Z = np.zeros((3, 3))
+    pair = axis_from_tips(tips[1], tips[0], cov_long=Z, cov_short=C)
+    fit = fit_axis_line(tips, lengths, covs=np.array([C, Z]))
+    assert np.allclose(fit.direction, d, atol=1e-12)
+    assert fit.sigma == pytest.approx(pair.sigma, rel=1e-9)
+    assert fit_axis_line(tips, lengths, covs=np.array([Z, Z])).sigma == 0.0

@@ -151,3 +151,26 @@ def test_bad_json_and_profile(tmp_path):
     prof = tmp_path / "empty.toml"
     prof.write_text("")
     assert "[tcp.long]" in one_line_error(run("axis", "--profile", prof))
+    j.write_text('{"tcp": [79.9, 0.1, 77.9], "sigma_tcp": [0.02, -0.02, 0.02]}')
+    assert "negative" in one_line_error(run("axis", "--long", j, "--short", "79.9,0.1,73.9"))
+    # a covariance with a negative variance would cancel the other tip's: refused
+    prof.write_text(
+        "[tcp.long]\ntcp_mm = [79.9, 0.1, 77.9]\n"
+        "cov_tcp_mm2 = [[-1, 0, 0], [0, -1, 0], [0, 0, -1]]\n"
+        "[tcp.short]\ntcp_mm = [79.9, 0.1, 73.9]\n"
+        "cov_tcp_mm2 = [[1, 0, 0], [0, 1, 0], [0, 0, 1]]\n"
+    )
+    assert "not a covariance" in one_line_error(run("axis", "--profile", prof))
+
+
+def test_exact_profile_tips_in_a_line_fit(tmp_path):
+    prof = tmp_path / "p.toml"
+    zero = "cov_tcp_mm2 = [[0, 0, 0], [0, 0, 0], [0, 0, 0]]\n"
+    prof.write_text(
+        f"[tcp.long]\ntcp_mm = [79.9, 0.1, 77.9]\n{zero}"
+        f"[tcp.short]\ntcp_mm = [79.9, 0.1, 73.9]\n{zero}"
+    )
+    r = run("axis", "--profile", prof, "--tips", "long:25", "--tips", "short:21", "--json")
+    assert r.exit_code == 0, r.output  # was an internal LinAlgError
+    doc = json.loads(r.stdout)
+    assert doc["sigma_deg"] == 0.0 and doc["alpha"] == pytest.approx(0.0, abs=1e-9)

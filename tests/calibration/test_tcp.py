@@ -136,6 +136,39 @@ def test_one_axis_rotations_are_rank_deficient(rng, axis):
     assert "\n" not in msg
 
 
+def test_one_orientation_refused_as_such(rng):
+    # every pose with the same orientation: nothing about the tip is observable, and the
+    # message must not pretend there was a rotation axis
+    T = np.repeat(touches(rng, 1), 5, axis=0)
+    T[:, :3, 3] += rng.normal(0, 1e-3, (5, 3))
+    with pytest.raises(GeometryError, match="same orientation"):
+        solve_tcp(T)
+
+
+def test_absurd_positions_refused(rng):
+    T = touches(rng, 6)
+    T[3, :3, 3] = [1e300, 0.0, 0.0]  # 1e303 mm: overflowed before, now a one-line refusal
+    with pytest.raises(GeometryError, match="row 3: flange position .* not a robot pose"):
+        solve_tcp(T)
+
+
+def test_tip_at_the_flange_is_flagged(rng):
+    # positions in metres read as mm: every length is 1000 times too small, the fit is exact
+    # (the problem is linear) and only the implausible tip gives it away
+    T = touches(rng, 12, sigma=0.03e-3)
+    T[:, :3, 3] *= 1e-3
+    res = solve_tcp(T)
+    assert np.allclose(res.tcp, TIP * 1e-3, atol=1e-7)
+    assert any("from the flange origin" in w and "x_m" in w for w in res.warnings)
+    assert res.verdict().startswith("poor") and "check units" in res.verdict()
+    assert not any("flange origin" in w for w in solve_tcp(touches(rng, 12)).warnings)
+
+
+def test_good_verdict_on_few_poses_says_so(rng):
+    res = solve_tcp(touches(rng, 4, sigma=0.005e-3, tilt=0.8))
+    assert res.verdict().startswith("good") and "only 4 poses" in res.verdict()
+
+
 def test_small_spread_refused_unless_forced(rng):
     T = touches(rng, 10, tilt=0.04, sigma=1e-6)
     spread = max_rotation_between(T[:, :3, :3])
@@ -181,8 +214,11 @@ def test_max_rotation_between_brute_force(rng):
     assert max_rotation_between(R) == pytest.approx(brute, abs=1e-7)
     big = Rotation.from_rotvec(rng.normal(0, 0.3, (5000, 3))).as_matrix()
     approx = max_rotation_between(big)
-    exact_sub = max_rotation_between(big[::5])  # 1000 poses: computed exactly
-    assert approx >= 0.9 * exact_sub
+    # the exact figure over all 5000² pairs, in chunks: trace(R_iᵀR_j) is a flattened dot
+    F = big.reshape(-1, 9)
+    tr = min(float((F[i : i + 500] @ F.T).min()) for i in range(0, 5000, 500))
+    exact = math.acos((max(tr, -1.0) - 1.0) / 2.0)
+    assert 0.95 * exact <= approx <= exact + 1e-9  # a lower bound, and a close one
 
 
 @pytest.mark.parametrize("seed", [0, 1, 2, 3, 4])

@@ -112,6 +112,11 @@ def test_output_profile_and_plot(tmp_path):
     # --json with -o: the file, nothing on stdout
     r = run("tcp", DATA / "tcp_long_12.csv", "--json", "-o", out)
     assert r.exit_code == 0 and r.stdout == ""
+    # -o -: the JSON alone on stdout (no table after it)
+    r = run("tcp", DATA / "tcp_long_12.csv", "-o", "-")
+    assert r.exit_code == 0 and json.loads(r.stdout) == doc
+    r = run("axis", "--long", "79.9,0.1,77.9", "--short", "79.9,0.1,73.9", "-o", "-")
+    assert r.exit_code == 0 and json.loads(r.stdout)["settrf"] == "SetTrf(79.900,0.100,77.900,0,0,0)"
 
 
 def test_output_failure_leaves_old_file(tmp_path, monkeypatch):
@@ -171,9 +176,31 @@ def test_degenerate_sets_refused(tmp_path):
         rows.append(",".join(f"{v:.9f}" for v in [*p, *e]))
     f = tmp_path / "narrow.csv"
     f.write_text("\n".join(rows) + "\n")
-    assert "--force" in one_line_error(run("tcp", f))
+    msg = one_line_error(run("tcp", f))
+    assert "--force" in msg and "alpha_rad" not in msg
     r = run("tcp", f, "--force", "--json")
     assert r.exit_code == 0 and "spread" in r.stderr
+
+
+def test_radians_under_degree_headers_get_a_hint(tmp_path):
+    text = (DATA / "tcp_long_12.csv").read_text().splitlines()
+    rows = [ln for ln in text if ln and not ln.startswith("#")]
+    conv = [rows[0]]
+    for ln in rows[1:]:
+        v = np.array([float(x) for x in ln.split(",")])
+        conv.append(",".join(repr(float(x)) for x in np.r_[v[:3], np.radians(v[3:])]))
+    f = tmp_path / "rad.csv"
+    f.write_text("\n".join(conv) + "\n")
+    msg = one_line_error(run("tcp", f))
+    assert "below 15°" in msg and "alpha_rad,beta_rad,gamma_rad" in msg
+    # a genuinely narrow set in degrees gets no such hint (see test_degenerate_sets_refused)
+
+
+def test_plot_of_outlier_set(tmp_path):
+    png = tmp_path / "o.png"
+    r = run("tcp", DATA / "tcp_outliers_12.csv", "--plot", png, "--json")
+    assert r.exit_code == 0, r.output
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 
 def test_bad_options(tmp_path):
@@ -185,3 +212,9 @@ def test_bad_options(tmp_path):
     assert "--threshold" in one_line_error(
         run("tcp", DATA / "tcp_long_12.csv", "--threshold", "-1")
     )
+    # a broken profile is refused before anything is written
+    bad = tmp_path / "bad.toml"
+    bad.write_text("[[oops\n")
+    out = tmp_path / "r.json"
+    msg = one_line_error(run("tcp", DATA / "tcp_long_12.csv", "--profile", bad, "-o", out))
+    assert "not a valid TOML" in msg and not out.exists()
