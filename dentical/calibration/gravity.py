@@ -21,7 +21,8 @@ Optional ``drift``: linear bias drift ``f0 + ḟ0·(t − t̄)``, ``τ0 + τ̇0�
 unknowns); the biases then refer to the mean time t̄ of the recording.
 
 Refusals (``GeometryError``) name the cause and what to add; see docs/gravity.md.
-All quantities SI: kg, m, N, N·m, s, rad.
+All quantities SI: kg, m, N, N·m, s, rad. The named-unit report, warnings and verdict are in
+:mod:`dentical.calibration.gravity_report`; pose planning in ``gravity_plan``.
 """
 
 from __future__ import annotations
@@ -30,8 +31,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from dentical.control.wrench import G0, G_BASE, GravityParams, gravity_in_sensor
+from dentical.control.wrench import G0, G_BASE, GravityParams, gravity_in_sensor, gravity_wrench
 from dentical.errors import GeometryError, InputError
+from dentical.kinematics.rotations import skew
 
 #: refuse above this column-scaled condition number. A well-spread set of 12–24 poses gives
 #: 1.0–1.6; tilting the tool only within 30° of hanging gives 8–11, within 10° 23–33, within
@@ -49,11 +51,15 @@ RANK_RTOL = 1e-7
 NOISE_FORCE = 0.025  # N
 NOISE_TORQUE = 1.0e-3  # N·m
 
-PARAM_NAMES = (
-    "mass", "com_x", "com_y", "com_z",
-    "force_bias_x", "force_bias_y", "force_bias_z",
-    "torque_bias_x", "torque_bias_y", "torque_bias_z",
-)
+#: refuse a fitted centre of mass farther than this from the sensor origin (m): a tool on a
+#: wrist F/T sensor has it within a few hundred mm; 1000x that is a torque-unit error
+COM_MAX = 1.0
+#: lateral force range of the ATI Mini40 SI-40-2 (N): a heavier fitted tool means a unit error
+SENSOR_FORCE_RANGE = 40.0
+#: Gauss–Newton iterations of the tilt model, and its stopping step in units of each
+#: parameter's 1σ (it typically stops after 3–10 steps from the linear start)
+MAX_ITER = 50
+STEP_TOL = 1e-4
 
 
 @dataclass(frozen=True)
@@ -198,6 +204,17 @@ def group_poses(R_BS: np.ndarray, decimals: int = 7) -> np.ndarray:
     return renum[inverse]
 
 
+def poses_from_labels(labels) -> tuple[np.ndarray, list[str]]:
+    """Pose index of every row from a ``pose`` column, and the label of each pose.
+
+    Rows with the same label form one pose, numbered 0, 1, ... in order of first appearance:
+    revisits and rows whose recorded angles jitter between samples stay together.
+    """
+    index: dict[str, int] = {}
+    out = np.array([index.setdefault(str(v).strip(), len(index)) for v in labels], dtype=int)
+    return out, list(index)
+
+
 def distinct_directions(
     g_S: np.ndarray, min_angle: float = np.radians(DISTINCT_DEG), max_count: int = 3
 ) -> np.ndarray:
@@ -218,8 +235,8 @@ def distinct_directions(
 
 def _structural_rank(dirs: np.ndarray) -> int:
     """Rank of the 10-parameter design built from exact copies of ``dirs`` (unit vectors)."""
-    Hf = _design_force(G0 * dirs).reshape(-1, 4)
-    Ht = _design_torque(G0 * dirs).reshape(-1, 6)
+    Hf = design_force(G0 * dirs).reshape(-1, 4)
+    Ht = design_torque(G0 * dirs).reshape(-1, 6)
     return int(np.linalg.matrix_rank(Hf, tol=1e-9 * G0) + np.linalg.matrix_rank(Ht, tol=1e-9 * G0))
 
 
@@ -264,31 +281,28 @@ def check_directions(g_S: np.ndarray, context: str = "") -> int:
 # --- design matrices --------------------------------------------------------------------------
 
 
-def _design_force(g: np.ndarray, t: np.ndarray | None = None) -> np.ndarray:
-    """Force rows ``[g_S, I, (t·I)]``, shape (N, 3, 4 or 7)."""
+def design_force(g: np.ndarray, t: np.ndarray | None = None) -> np.ndarray:
+    """Force rows ``[g_S, I, (t·I)]`` for unknowns ``[m, f0, (ḟ0)]``, shape (N, 3, 4 or 7).
+
+    ``g`` (N, 3) is gravity in S (m/s²), ``t`` (N,) the time from the reference (s).
+    """
     N = len(g)
-    p = 4 if t is None else 7
-    H = np.zeros((N, 3, p))
+    H = np.zeros((N, 3, 4 if t is None else 7))
     H[:, :, 0] = g
-    H[:, [0, 1, 2], [1, 2, 3]] = 1.0
+    H[:, :, 1:4] = np.eye(3)
     if t is not None:
-        H[:, [0, 1, 2], [4, 5, 6]] = t[:, None]
+        H[:, :, 4:7] = t[:, None, None] * np.eye(3)
     return H
 
 
-def _design_torque(g: np.ndarray, t: np.ndarray | None = None) -> np.ndarray:
-    """Torque rows ``[−[g_S]×, I, (t·I)]`` for unknowns (m·c, τ0, τ̇0), shape (N, 3, 6 or 9)."""
+def design_torque(g: np.ndarray, t: np.ndarray | None = None) -> np.ndarray:
+    """Torque rows ``[−[g_S]×, I, (t·I)]`` for unknowns ``[m·c, τ0, (τ̇0)]``, shape (N, 3, 6 or 9)."""
     N = len(g)
-    p = 6 if t is None else 9
-    H = np.zeros((N, 3, p))
-    gx, gy, gz = g[:, 0], g[:, 1], g[:, 2]
-    # −[g]×
-    H[:, 0, 1], H[:, 0, 2] = gz, -gy
-    H[:, 1, 0], H[:, 1, 2] = -gz, gx
-    H[:, 2, 0], H[:, 2, 1] = gy, -gx
-    H[:, [0, 1, 2], [3, 4, 5]] = 1.0
+    H = np.zeros((N, 3, 6 if t is None else 9))
+    H[:, :, 0:3] = -skew(g)  # c × (m·g) = −[g]×·(m·c)
+    H[:, :, 3:6] = np.eye(3)
     if t is not None:
-        H[:, [0, 1, 2], [6, 7, 8]] = t[:, None]
+        H[:, :, 6:9] = t[:, None, None] * np.eye(3)
     return H
 
 
@@ -300,11 +314,16 @@ def _scaled_eig(A: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return lam, V, d
 
 
+def _numerical_rank(lam: np.ndarray) -> int:
+    """Rank from ascending eigenvalues of a column-scaled normal matrix (σ ratio > RANK_RTOL)."""
+    return int(np.sum(lam > lam[-1] * RANK_RTOL**2))
+
+
 def _normal_equations(g: np.ndarray, W: np.ndarray, t: np.ndarray | None):
     """Normal matrices and right-hand sides of both blocks from sums, without building H.
 
     Force unknowns ``[m, f0, (ḟ0)]``, torque unknowns ``[m·c, τ0, (τ̇0)]``. O(N) with small
-    constants: this is what fits 100 000 rows in a few milliseconds.
+    constants: this is what fits 100 000 rows in a few tens of milliseconds.
     """
     N = len(g)
     f, tau = W[:, :3], W[:, 3:]
@@ -322,7 +341,7 @@ def _normal_equations(g: np.ndarray, W: np.ndarray, t: np.ndarray | None):
     bf[1:4] = f.sum(axis=0)
     # torque rows −[g]×: (−[g]×)ᵀ(−[g]×) = |g|²I − ggᵀ, (−[g]×)ᵀ = [g]×, [g]×τ = g × τ
     At[0:3, 0:3] = g2 * eye - gg
-    At[0:3, 3:6] = _skew3(sg)
+    At[0:3, 3:6] = skew(sg)
     At[3:6, 0:3] = At[0:3, 3:6].T
     At[3:6, 3:6] = N * eye
     bt[0:3] = np.cross(g, tau).sum(axis=0)
@@ -334,7 +353,7 @@ def _normal_equations(g: np.ndarray, W: np.ndarray, t: np.ndarray | None):
         Af[1:4, 4:7] = Af[4:7, 1:4] = st * eye
         Af[4:7, 4:7] = st2 * eye
         bf[4:7] = t @ f
-        At[0:3, 6:9] = _skew3(sgt)
+        At[0:3, 6:9] = skew(sgt)
         At[6:9, 0:3] = At[0:3, 6:9].T
         At[3:6, 6:9] = At[6:9, 3:6] = st * eye
         At[6:9, 6:9] = st2 * eye
@@ -342,14 +361,10 @@ def _normal_equations(g: np.ndarray, W: np.ndarray, t: np.ndarray | None):
     return Af, bf, At, bt
 
 
-def _skew3(v: np.ndarray) -> np.ndarray:
-    return np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
-
-
 def _solve_normal(A: np.ndarray, b: np.ndarray):
     """Solve ``A·θ = b`` through its column-scaled form; returns θ (or None), (λ, V, d), rank."""
     lam, V, d = _scaled_eig(A)
-    rank = int(np.sum(lam > lam[-1] * RANK_RTOL**2))
+    rank = _numerical_rank(lam)
     theta = None
     if rank == len(lam):
         theta = np.linalg.solve(A / np.outer(d, d), b / d) / d
@@ -364,6 +379,23 @@ def _weak_combination(vec: np.ndarray, names: tuple[str, ...]) -> str:
 
 
 # --- the fit ----------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class _Solution:
+    """What a model solver hands back to :func:`fit_gravity` (SI)."""
+
+    params: GravityParams
+    covariance: np.ndarray  # of the solver's internal parameter vector, shape (p, p)
+    names: tuple[str, ...]  # of that vector (p,)
+    rank: int
+    condition: float
+    sigma: dict  # 1σ of mass, com (3,), force_bias (3,), torque_bias (3,) [, tilt]
+    sigma_force: float  # σ̂ per component from the residuals (N)
+    sigma_torque: float  # (N·m)
+    residuals: np.ndarray  # (n, 6) measured minus fitted
+    tilt: float | None = None  # rad, tilt model only
+    drift: dict | None = None  # force, torque (3,) N/s, N·m/s and their sigma_force/_torque
 
 
 def fit_gravity(
@@ -397,7 +429,8 @@ def fit_gravity(
         Keep this many poses (all their rows) out of the fit, evenly spread through the
         recording, and report residuals on them.
     pose_of_row : array_like of int, shape (N,), optional
-        Pose index per row; by default rows with equal orientation form one pose.
+        Pose index per row (0, 1, ... in order of first appearance); by default rows with
+        equal orientation form one pose (:func:`group_poses`).
     noise_force, noise_torque : float
         Nominal noise per row component (N, N·m) for the reduced χ².
     max_condition : float
@@ -413,7 +446,7 @@ def fit_gravity(
     ------
     GeometryError
         Too few gravity directions, rank deficiency or ill-conditioning (naming the cause),
-        or a non-positive mass.
+        a non-positive mass or an implausible centre of mass.
     InputError
         Inconsistent arguments.
     """
@@ -425,64 +458,43 @@ def fit_gravity(
         raise InputError(f"model must be 'standard' or 'tilt', got {model!r}")
     if drift and t is None:
         raise InputError("the drift model needs a time column t (s)")
-    N_all = len(R_BS)
     poses = group_poses(R_BS) if pose_of_row is None else np.asarray(pose_of_row, int)
-    n_poses_all = int(poses.max()) + 1 if N_all else 0
-
-    ho_poses = np.zeros(0, dtype=int)
-    if holdout:
-        if holdout < 0 or holdout >= n_poses_all:
-            raise InputError(
-                f"--holdout {holdout}: must be between 1 and {n_poses_all - 1} (there are "
-                f"{n_poses_all} poses)"
-            )
-        ho_poses = np.unique(((np.arange(holdout) + 0.5) * n_poses_all / holdout).astype(int))
+    if poses.shape != (len(R_BS),):
+        raise InputError(f"pose_of_row: expected {len(R_BS)} pose indices, got {poses.shape}")
+    ho_poses = _holdout_poses(holdout, int(poses.max()) + 1 if len(poses) else 0)
     fit_mask = ~np.isin(poses, ho_poses)
-    rows = np.flatnonzero(fit_mask)
+    rows, held = np.flatnonzero(fit_mask), np.flatnonzero(~fit_mask)
     context = f"after holding out {holdout} poses" if holdout else ""
 
     g_B = np.asarray(gravity_base, float)
     g = gravity_in_sensor(R_BS, g_B)
     n_dirs = check_directions(g[rows], context)
-    tt = None
-    t_ref = 0.0
+    tt, t_ref = None, 0.0
     if drift:
         tt_all = np.asarray(t, float)
         t_ref = float(np.mean(tt_all[rows]))
         tt = tt_all - t_ref
+    t_fit = None if tt is None else tt[rows]
+    visit = _visits(poses[rows])
     if model == "standard":
-        res = _fit_standard(
-            g[rows], W[rows], None if tt is None else tt[rows], context, max_condition, g_B
-        )
+        sol = _fit_standard(g[rows], W[rows], t_fit, g_B, context, max_condition, visit)
     else:
-        res = _fit_tilt(
-            R_BS[rows], W[rows], None if tt is None else tt[rows], g_B, context, max_condition,
-            noise_force, noise_torque,
-        )
-    params, theta_cov, names, rank, n_params, cond, sig = res
+        sol = _fit_tilt(R_BS[rows], W[rows], t_fit, g_B, context, max_condition,
+                        noise_force, noise_torque, visit)
+    drift_rates = None if sol.drift is None else {**sol.drift, "t_ref": t_ref}
 
-    drift_rates = None
-    if drift:
-        drift_rates = {
-            "force": sig["force_drift"], "torque": sig["torque_drift"],
-            "sigma_force": sig["sigma_force_drift"], "sigma_torque": sig["sigma_torque_drift"],
-            "t_ref": t_ref,
-        }
-    if "residuals" in sig:
-        r = sig.pop("residuals")
-    else:
-        r = W[rows] - predict_wrench(params, R_BS[rows], None if tt is None else tt[rows], drift_rates)
-    n = len(rows)
+    r, n = sol.residuals, len(rows)
     rss_f, rss_t = float(np.sum(r[:, :3] ** 2)), float(np.sum(r[:, 3:] ** 2))
+    n_params = len(sol.names)
     dof = 6 * n - n_params
     chi2 = (rss_f / noise_force**2 + rss_t / noise_torque**2) / max(dof, 1)
 
     ho = None
     if holdout:
-        hr = np.flatnonzero(~fit_mask)
-        rh = W[hr] - predict_wrench(params, R_BS[hr], None if tt is None else tt[hr], drift_rates)
+        rh = W[held] - predict_wrench(sol.params, R_BS[held], None if tt is None else tt[held],
+                                      drift_rates)
         ho = HoldoutResult(
-            poses=ho_poses, rows=hr, residuals=rh,
+            poses=ho_poses, rows=held, residuals=rh,
             rms_force=float(np.sqrt(np.mean(rh[:, :3] ** 2))),
             rms_torque=float(np.sqrt(np.mean(rh[:, 3:] ** 2))),
             max_force=_max_norm(rh[:, :3]),
@@ -490,43 +502,90 @@ def fit_gravity(
         )
     return GravityFit(
         model=model,
-        params=params,
-        sigma={k: sig[k] for k in ("mass", "com", "force_bias", "torque_bias", "tilt") if k in sig},
+        params=sol.params,
+        sigma=sol.sigma,
         residuals=r,
         rms_force=float(np.sqrt(rss_f / (3 * n))),
         rms_torque=float(np.sqrt(rss_t / (3 * n))),
         max_force=_max_norm(r[:, :3]),
         max_torque=_max_norm(r[:, 3:]),
-        sigma_force=sig["sigma_force"],
-        sigma_torque=sig["sigma_torque"],
+        sigma_force=sol.sigma_force,
+        sigma_torque=sol.sigma_torque,
         chi2_reduced=float(chi2),
         dof=int(dof),
-        rank=rank,
+        rank=sol.rank,
         n_params=n_params,
-        condition=cond,
+        condition=sol.condition,
         n_rows=n,
         n_poses=int(np.count_nonzero(np.bincount(poses[rows]))),
         n_directions=n_dirs,
         fit_rows=rows,
         pose_of_row=poses,
-        tilt=sig.get("tilt_value"),
+        tilt=sol.tilt,
         drift=drift_rates,
         holdout=ho,
-        covariance=theta_cov,
-        param_names=names,
+        covariance=sol.covariance,
+        param_names=sol.names,
         noise_force=noise_force,
         noise_torque=noise_torque,
         max_condition=max_condition,
     )
 
 
-def _refuse_mass(mass: float, context: str) -> None:
-    """Refuse a non-positive fitted mass (a sign, unit or mount error, or no tool)."""
+def _visits(poses: np.ndarray) -> np.ndarray | None:
+    """Visit index (0, 1, ...) of every row: a run of consecutive rows at one pose.
+
+    None when every visit is one row. Rows of one visit share its disturbance (settling,
+    cable drag, hysteresis), so they are not independent samples: the 1σ then come from
+    the visit means, or they would shrink as 1/√(rows per visit) however little the
+    extra rows tell.
+    """
+    if len(poses) == 0:
+        return None
+    visit = np.cumsum(np.r_[True, poses[1:] != poses[:-1]]) - 1
+    return None if visit[-1] + 1 == len(poses) else visit
+
+
+def _visit_means(visit: np.ndarray, a: np.ndarray) -> np.ndarray:
+    """Mean over each visit of the rows of ``a``, shape (n, ...) → (V, ...)."""
+    flat = a.reshape(len(a), -1)
+    counts = np.bincount(visit)
+    out = np.column_stack([np.bincount(visit, weights=flat[:, j]) for j in range(flat.shape[1])])
+    return (out / counts[:, None]).reshape((len(counts),) + a.shape[1:])
+
+
+def _holdout_poses(holdout: int, n_poses: int) -> np.ndarray:
+    """``holdout`` pose indices spread evenly over ``n_poses`` (empty for 0)."""
+    if not holdout:
+        return np.zeros(0, dtype=int)
+    if holdout < 0 or holdout >= n_poses:
+        raise InputError(
+            f"--holdout {holdout}: must be between 1 and {n_poses - 1} (there are "
+            f"{n_poses} poses)"
+        )
+    # the middle of each of `holdout` equal slices: distinct, because n_poses/holdout > 1
+    return ((np.arange(holdout) + 0.5) * n_poses / holdout).astype(int)
+
+
+def _check_physical(mass: float, com: np.ndarray, context: str) -> None:
+    """Refuse a non-positive mass or a centre of mass no tool on a wrist sensor can have.
+
+    Both are symptoms of a sign, unit or mount error rather than of the tool: a torque
+    column in N·mm read as N·m puts the centre of mass 1000× too far out.
+    """
+    pre = f"{context}: " if context else ""
     if not mass > 0:
         raise GeometryError(
-            f"{context + ': ' if context else ''}fitted mass {mass * 1e3:.1f} g is not "
-            "positive: check the wrench signs and units, the sensor mount (--sensor-mount) and "
-            "that the tool was mounted while recording"
+            f"{pre}fitted mass {mass * 1e3:.1f} g is not positive: check the wrench signs and "
+            "units, the sensor mount (--sensor-mount) and that the tool was mounted while "
+            "recording"
+        )
+    dist = float(np.linalg.norm(com))
+    if not dist <= COM_MAX:
+        raise GeometryError(
+            f"{pre}fitted centre of mass {dist * 1e3:.0f} mm from the sensor origin is not "
+            f"plausible (limit {COM_MAX * 1e3:.0f} mm): check the torque units (N·m unless "
+            "the header says e.g. tx_Nmm) and the force units (N unless e.g. fx_mN)"
         )
 
 
@@ -536,9 +595,24 @@ def _max_norm(v: np.ndarray) -> float:
 
 
 def _refuse_weak(lam, V, names, cond, max_condition, g, context, rank=None):
-    """Raise a GeometryError that names the weakest parameter combination and the fix."""
+    """Raise a GeometryError that names the weakest parameter combination and the fix.
+
+    ``lam``/``V`` are the ascending eigenvalues and eigenvectors of the column-scaled normal
+    matrix (``V[:, 0]`` the weakest combination), ``names`` its parameters, ``g`` (n, 3) the
+    gravity directions in S of the fitted rows.
+    """
     pre = f"{context}: " if context else ""
     weak = _weak_combination(V[:, 0], names)
+    what = (
+        f"rank {rank}/{len(names)}" if rank is not None and rank < len(names)
+        else f"condition number {cond:.3g} > {max_condition:g}"
+    )
+    if "drift" in weak:
+        raise GeometryError(
+            f"{pre}{what}: {weak} cannot be told apart well: the drift needs times that "
+            "spread over the recording (the t column), best with the poses visited twice; "
+            "fit without --drift otherwise"
+        )
     u = g / np.linalg.norm(g, axis=1, keepdims=True)
     advice = "add poses with the tool horizontal and tilted 30-90 deg in several directions"
     # the centre of mass along an axis is invisible while gravity stays along that axis
@@ -564,18 +638,20 @@ def _refuse_weak(lam, V, names, cond, max_condition, g, context, rank=None):
             )
         elif spread < 60:
             detail = f"the gravity directions in the sensor frame span only {spread:.0f} deg; "
-    what = (
-        f"rank {rank}/{len(names)}" if rank is not None and rank < len(names)
-        else f"condition number {cond:.3g} > {max_condition:g}"
-    )
     raise GeometryError(f"{pre}{what}: {detail}{weak} cannot be told apart well; {advice}")
 
 
-def _fit_standard(g, W, t, context, max_condition, g_B=G_BASE):
+def _fit_standard(g, W, t, g_B, context, max_condition, visit=None) -> _Solution:
+    """The linear model: two independent blocks solved from their normal equations.
+
+    ``g`` (n, 3) gravity in S (m/s²), ``W`` (n, 6) wrenches, ``t`` (n,) time from the
+    reference or None, ``visit`` (n,) the visit of each row when some visit has several
+    (see :func:`_visits`).
+    """
     n = len(g)
     Af, bf, At, bt = _normal_equations(g, W, t)
-    th_f, (lf, Vf, df), rank_f = _solve_normal(Af, bf)
-    th_t, (lt, Vt, dt), rank_t = _solve_normal(At, bt)
+    th_f, (lf, Vf, _), rank_f = _solve_normal(Af, bf)
+    th_t, (lt, Vt, _), rank_t = _solve_normal(At, bt)
     names_f = ["mass", "force_bias_x", "force_bias_y", "force_bias_z"]
     names_t = ["m*com_x", "m*com_y", "m*com_z", "torque_bias_x", "torque_bias_y", "torque_bias_z"]
     if t is not None:
@@ -586,52 +662,56 @@ def _fit_standard(g, W, t, context, max_condition, g_B=G_BASE):
     cond = float(np.sqrt(lam.max() / lam.min())) if lam.min() > 0 else float("inf")
     rank = rank_f + rank_t
     if rank < pf + pt or cond > max_condition:
-        # report the weaker block's weakest direction, in names of the 10 physical parameters
+        # report the weaker block's weakest direction, in names of the physical parameters
+        V = np.zeros((pf + pt, 1))
         if lf[0] / lf[-1] <= lt[0] / lt[-1]:
-            V = np.zeros((pf + pt, 1))
             V[:pf, 0] = Vf[:, 0]
         else:
-            V = np.zeros((pf + pt, 1))
             V[pf:, 0] = Vt[:, 0]
         names = tuple(names_f + [s.replace("m*", "") for s in names_t])
         _refuse_weak(lam, V, names, cond, max_condition, g, context, rank)
-    _refuse_mass(float(th_f[0]), context)
-    rf = W[:, :3] - th_f[0] * g - th_f[1:4]
-    rt = W[:, 3:] - np.cross(th_t[0:3], g) - th_t[3:6]
+    m, mc = float(th_f[0]), th_t[0:3]
+    _check_physical(m, mc / m if m > 0 else np.zeros(3), context)
+    rf = W[:, :3] - m * g - th_f[1:4]
+    rt = W[:, 3:] - np.cross(mc, g) - th_t[3:6]
     if t is not None:
         rf = rf - np.outer(t, th_f[4:7])
         rt = rt - np.outer(t, th_t[6:9])
-    s2f = float(np.sum(rf * rf)) / max(3 * n - pf, 1)
-    s2t = float(np.sum(rt * rt)) / max(3 * n - pt, 1)
+    s_f = float(np.sqrt(np.sum(rf * rf) / max(3 * n - pf, 1)))
+    s_t = float(np.sqrt(np.sum(rt * rt) / max(3 * n - pt, 1)))
+    Af_u, At_u, s2f, s2t = Af, At, s_f**2, s_t**2
+    if visit is not None:
+        # the uncertainty from the visit means: exact for equal rows per visit (OLS on the
+        # rows is then OLS on the means), whose residuals are the means of the row residuals
+        gv, rfv, rtv = (_visit_means(visit, a) for a in (g, rf, rt))
+        tv = None if t is None else _visit_means(visit, t)
+        Af_u, _, At_u, _ = _normal_equations(gv, np.zeros((len(gv), 6)), tv)
+        s2f = float(np.sum(rfv * rfv)) / max(3 * len(gv) - pf, 1)
+        s2t = float(np.sum(rtv * rtv)) / max(3 * len(gv) - pt, 1)
     cov = np.zeros((pf + pt, pf + pt))
-    cov[:pf, :pf] = s2f * np.linalg.inv(Af)
-    cov[pf:, pf:] = s2t * np.linalg.inv(At)
-    theta = np.concatenate([th_f, th_t])
-    m, mc = theta[0], theta[pf : pf + 3]
-    c = mc / m
+    cov[:pf, :pf] = s2f * np.linalg.inv(Af_u)
+    cov[pf:, pf:] = s2t * np.linalg.inv(At_u)
     # c = (m·c)/m: first-order propagation with the full covariance
     Jc = np.zeros((3, pf + pt))
     Jc[:, 0] = -mc / m**2
     Jc[:, pf : pf + 3] = np.eye(3) / m
-    cov_c = Jc @ cov @ Jc.T
-    params = GravityParams(
-        mass=float(m), com=tuple(c), force_bias=tuple(theta[1:4]),
-        torque_bias=tuple(theta[pf + 3 : pf + 6]), gravity_base=tuple(float(x) for x in g_B),
-    )
     sd = np.sqrt(np.diag(cov))
-    sig = {
-        "mass": float(sd[0]),
-        "com": np.sqrt(np.diag(cov_c)),
-        "force_bias": sd[1:4],
-        "torque_bias": sd[pf + 3 : pf + 6],
-        "sigma_force": float(np.sqrt(s2f)),
-        "sigma_torque": float(np.sqrt(s2t)),
-    }
+    params = GravityParams(
+        mass=m, com=tuple(mc / m), force_bias=tuple(th_f[1:4]),
+        torque_bias=tuple(th_t[3:6]), gravity_base=tuple(float(x) for x in g_B),
+    )
+    drift = None
     if t is not None:
-        sig.update(force_drift=theta[4:7], torque_drift=theta[pf + 6 : pf + 9],
-                   sigma_force_drift=sd[4:7], sigma_torque_drift=sd[pf + 6 : pf + 9])
-    sig["residuals"] = np.concatenate([rf, rt], axis=1)
-    return params, cov, tuple(names_f + names_t), rank, pf + pt, cond, sig
+        drift = {"force": th_f[4:7], "torque": th_t[6:9],
+                 "sigma_force": sd[4:7], "sigma_torque": sd[pf + 6 : pf + 9]}
+    return _Solution(
+        params=params, covariance=cov, names=tuple(names_f + names_t), rank=rank,
+        condition=cond,
+        sigma={"mass": float(sd[0]), "com": np.sqrt(np.diag(Jc @ cov @ Jc.T)),
+               "force_bias": sd[1:4], "torque_bias": sd[pf + 3 : pf + 6]},
+        sigma_force=s_f, sigma_torque=s_t,
+        residuals=np.concatenate([rf, rt], axis=1), drift=drift,
+    )
 
 
 def _tilt_residual_jacobian(R, W, t, x):
@@ -645,124 +725,150 @@ def _tilt_residual_jacobian(R, W, t, x):
     if t is not None:
         f = f + t[:, None] * x[12:15]
         tau = tau + t[:, None] * x[15:18]
-    p = len(x)
-    J = np.zeros((n, 6, p))
-    J[:, :3, 0:3] = np.swapaxes(R, 1, 2)  # ∂f/∂G = Rᵀ
-    from dentical.kinematics.rotations import skew
-
-    J[:, 3:, 0:3] = skew(c) @ np.swapaxes(R, 1, 2)  # ∂(c × RᵀG)/∂G = [c]×·Rᵀ
+    J = np.zeros((n, 6, len(x)))
+    Rt = np.swapaxes(R, 1, 2)
+    J[:, :3, 0:3] = Rt  # ∂f/∂G = Rᵀ
+    J[:, 3:, 0:3] = skew(c) @ Rt  # ∂(c × RᵀG)/∂G = [c]×·Rᵀ
     J[:, 3:, 3:6] = -skew(gS)  # ∂(c × w)/∂c = −[w]×
-    J[:, [0, 1, 2], [6, 7, 8]] = 1.0
-    J[:, [3, 4, 5], [9, 10, 11]] = 1.0
+    J[:, :3, 6:9] = J[:, 3:, 9:12] = np.eye(3)
     if t is not None:
-        J[:, [0, 1, 2], [12, 13, 14]] = t[:, None]
-        J[:, [3, 4, 5], [15, 16, 17]] = t[:, None]
+        J[:, :3, 12:15] = J[:, 3:, 15:18] = t[:, None, None] * np.eye(3)
     return W - np.concatenate([f, tau], axis=1), J
 
 
-def _fit_tilt(R, W, t, g_B, context, max_condition, noise_force, noise_torque):
+def _tilt_angle_sigma(G: np.ndarray, cov_G: np.ndarray) -> tuple[float, float]:
+    """Angle between G and the base −z (rad) and its first-order 1σ from Cov(G) (3, 3)."""
+    down = np.array([0.0, 0.0, -1.0])
+    gnorm = float(np.linalg.norm(G))
+    u = G / gnorm
+    e = down - (u @ down) * u  # towards −z, perpendicular to u; |e| = sin(tilt)
+    s = float(np.linalg.norm(e))
+    tilt = float(np.arctan2(s, u @ down))
+    if s > 1e-9:
+        grad = -e / (s * gnorm)  # ∂tilt/∂G
+        return tilt, float(np.sqrt(max(grad @ cov_G @ grad, 0.0)))
+    # exactly level: the angle grows along any horizontal direction; take the worst one
+    P = np.eye(3) - np.outer(u, u)
+    return tilt, float(np.sqrt(max(np.linalg.eigvalsh(P @ cov_G @ P)[-1], 0.0)) / gnorm)
+
+
+def _fit_tilt(R, W, t, g_B, context, max_condition, noise_force, noise_torque,
+              visit=None) -> _Solution:
+    """Gravity direction free: Gauss–Newton on x = [G, c, f0, τ0, (ḟ0, τ̇0)] (G = m·g_B, N).
+
+    Rows are weighted by the observed noise of force and torque, re-estimated each step.
+    ``visit`` as for :func:`_fit_standard`.
+    """
     n = len(R)
-    # start: the standard fit's parameters (well defined once the directions check passed)
+    # start: the linear standard fit (well defined once the directions check passed)
     g = gravity_in_sensor(R, g_B)
-    Hf = _design_force(g, t).reshape(3 * n, -1)
-    Ht = _design_torque(g, t).reshape(3 * n, -1)
-    th_f = np.linalg.lstsq(Hf, W[:, :3].reshape(-1), rcond=None)[0]
-    th_t = np.linalg.lstsq(Ht, W[:, 3:].reshape(-1), rcond=None)[0]
+    Af, bf, At, bt = _normal_equations(g, W, t)
+    th_f = np.linalg.lstsq(Af, bf, rcond=None)[0]
+    th_t = np.linalg.lstsq(At, bt, rcond=None)[0]
     m0 = th_f[0] if th_f[0] > 0 else 0.1
     x = np.concatenate([m0 * g_B, th_t[:3] / m0, th_f[1:4], th_t[3:6]])
-    if t is not None:
-        x = np.concatenate([x, th_f[4:7], th_t[6:9]])
     names = (
         "gravity_x", "gravity_y", "gravity_z", "com_x", "com_y", "com_z",
         "force_bias_x", "force_bias_y", "force_bias_z",
         "torque_bias_x", "torque_bias_y", "torque_bias_z",
     )
     if t is not None:
+        x = np.concatenate([x, th_f[4:7], th_t[6:9]])
         names += ("force_drift_x", "force_drift_y", "force_drift_z",
                   "torque_drift_x", "torque_drift_y", "torque_drift_z")
     p = len(x)
-    npf = 6 if t is None else 9
-    s_f, s_t = noise_force, noise_torque
-    for _ in range(30):
-        r, J = _tilt_residual_jacobian(R, W, t, x)
+    p_force = 6 if t is None else 9  # unknowns that the force rows see: G, f0, (ḟ0)
+
+    def normal(J, s_f, s_t):
         w = np.array([1 / s_f] * 3 + [1 / s_t] * 3)
         Jw = (J * w[None, :, None]).reshape(6 * n, p)
-        rw = (r * w[None, :]).reshape(-1)
+        return Jw, w
+
+    s_f, s_t = noise_force, noise_torque
+    converged = False
+    for _ in range(MAX_ITER):
+        r, J = _tilt_residual_jacobian(R, W, t, x)
+        Jw, w = normal(J, s_f, s_t)
         A = Jw.T @ Jw
         lam, V, d = _scaled_eig(A)
         if lam[0] <= lam[-1] * RANK_RTOL**2:
-            break
-        dx = np.linalg.solve(A / np.outer(d, d), (Jw.T @ rw) / d) / d
+            break  # rank deficient: the checks below say why
+        As_inv = np.linalg.inv(A / np.outer(d, d))
+        dx = As_inv @ ((Jw.T @ (r * w).reshape(-1)) / d) / d
+        sd = np.sqrt(np.diag(As_inv)) / d  # current 1σ of x
         x = x + dx
         r, _ = _tilt_residual_jacobian(R, W, t, x)
         # weights follow the observed noise, floored so that noise-free data stays well posed
-        s_f = max(float(np.sqrt(np.sum(r[:, :3] ** 2) / max(3 * n - npf, 1))), 1e-3 * noise_force)
-        s_t = max(float(np.sqrt(np.sum(r[:, 3:] ** 2) / max(3 * n - (p - npf), 1))),
+        s_f = max(float(np.sqrt(np.sum(r[:, :3] ** 2) / max(3 * n - p_force, 1))),
+                  1e-3 * noise_force)
+        s_t = max(float(np.sqrt(np.sum(r[:, 3:] ** 2) / max(3 * n - (p - p_force), 1))),
                   1e-3 * noise_torque)
-        if np.all(np.abs(dx) <= 1e-12 * (1 + np.abs(x))):
+        # the reweighting makes the convergence linear: stop once the step is negligible
+        # against the parameters' own uncertainty (or at round-off)
+        if np.all((np.abs(dx) <= STEP_TOL * sd) | (np.abs(dx) <= 1e-12 * (1 + np.abs(x)))):
+            converged = True
             break
     r, J = _tilt_residual_jacobian(R, W, t, x)
-    # covariance from the observed noise; rank and condition from the nominal noise, so that
-    # they describe the pose set, not the luck of one recording
-    w = np.array([1 / s_f] * 3 + [1 / s_t] * 3)
-    Jw = (J * w[None, :, None]).reshape(6 * n, p)
-    A = Jw.T @ Jw
-    w_nom = np.array([1 / noise_force] * 3 + [1 / noise_torque] * 3)
-    Jn = (J * w_nom[None, :, None]).reshape(6 * n, p)
-    lam, V, d = _scaled_eig(Jn.T @ Jn)
-    rank = int(np.sum(lam > lam[-1] * RANK_RTOL**2))
+    # rank and condition from the nominal noise, so that they describe the pose set, not
+    # the luck of one recording; the covariance from the observed noise
+    Jn, _ = normal(J, noise_force, noise_torque)
+    lam, V, _ = _scaled_eig(Jn.T @ Jn)
+    rank = _numerical_rank(lam)
     cond = float(np.sqrt(lam[-1] / lam[0])) if lam[0] > 0 else float("inf")
+    pre = f"{context}: " if context else ""
     if rank < p:
         # is it the one-axis case? the force block alone tells
         Jf = J[:, :3, :].reshape(3 * n, p)[:, [0, 1, 2, 6, 7, 8]]
-        lf, _, _ = _scaled_eig(Jf.T @ Jf)
-        if lf[0] <= lf[-1] * RANK_RTOL**2:
-            pre = f"{context}: " if context else ""
+        if _numerical_rank(_scaled_eig(Jf.T @ Jf)[0]) < 6:
             raise GeometryError(
                 f"{pre}tilt model: rank {rank}/{p}, every pose rotates about one axis in the "
                 "base, so the gravity direction cannot be told from the force bias; add "
                 "rotations about a second axis (or use --model standard)"
             )
-    if rank < p or cond > max_condition:
-        _refuse_weak(lam, V, names, cond, max_condition, gravity_in_sensor(R, x[:3]), context, rank)
-    cov = np.linalg.inv(A)
     G = x[:3]
     gnorm = float(np.linalg.norm(G))
-    m = gnorm / G0
-    u = G / gnorm
-    down = np.array([0.0, 0.0, -1.0])
-    tilt = float(np.arctan2(np.linalg.norm(np.cross(u, down)), u @ down))
-    # gravity fitted pointing upwards is a negative mass in disguise
-    _refuse_mass(m if u @ down > 0 else -m, context)
-    # propagate to mass and tilt: ∂m/∂G = û/g; tilt gradient numerically (small, smooth)
-    Jm = np.zeros(p)
-    Jm[:3] = u / G0
-    Jtilt = np.zeros(p)
-    for k in range(3):
-        h = 1e-7 * gnorm
-        Gp = G.copy()
-        Gp[k] += h
-        up = Gp / np.linalg.norm(Gp)
-        Jtilt[k] = (np.arctan2(np.linalg.norm(np.cross(up, down)), up @ down) - tilt) / h
+    m, u = gnorm / G0, G / gnorm
+    if rank < p:
+        _refuse_weak(lam, V, names, cond, max_condition, gravity_in_sensor(R, u), context, rank)
+    # before the condition number, which a unit error in c inflates: gravity fitted pointing
+    # upwards is a negative mass in disguise
+    _check_physical(m if u[2] < 0 else -m, x[3:6], context)
+    if cond > max_condition:
+        _refuse_weak(lam, V, names, cond, max_condition, gravity_in_sensor(R, u), context, rank)
+    if not converged:
+        raise GeometryError(
+            f"{pre}tilt model: Gauss-Newton did not converge in {MAX_ITER} iterations: the "
+            "wrenches do not fit one rigid tool under gravity; check the units and the sensor "
+            "mount, or use --model standard"
+        )
+    # covariance from the observed noise, of the visit means when visits have several rows
+    # (r and J are linear in R and t, so their visit means are those of the mean visit)
+    Jc, rc = (J, r) if visit is None else (_visit_means(visit, J), _visit_means(visit, r))
+    nc = len(rc)
+    s_fc = max(float(np.sqrt(np.sum(rc[:, :3] ** 2) / max(3 * nc - p_force, 1))),
+               1e-3 * noise_force)
+    s_tc = max(float(np.sqrt(np.sum(rc[:, 3:] ** 2) / max(3 * nc - (p - p_force), 1))),
+               1e-3 * noise_torque)
+    w = np.array([1 / s_fc] * 3 + [1 / s_tc] * 3)
+    Jw = (Jc * w[None, :, None]).reshape(6 * nc, p)
+    cov = np.linalg.inv(Jw.T @ Jw)
+    tilt, sigma_tilt = _tilt_angle_sigma(G, cov[:3, :3])
     sd = np.sqrt(np.diag(cov))
     params = GravityParams(
         mass=m, com=tuple(x[3:6]), force_bias=tuple(x[6:9]), torque_bias=tuple(x[9:12]),
         gravity_base=tuple(G0 * u),
     )
-    sig = {
-        "mass": float(np.sqrt(Jm @ cov @ Jm)),
-        "com": sd[3:6],
-        "force_bias": sd[6:9],
-        "torque_bias": sd[9:12],
-        "tilt": float(np.sqrt(max(Jtilt @ cov @ Jtilt, 0.0))),
-        "tilt_value": tilt,
-        "sigma_force": s_f,
-        "sigma_torque": s_t,
-    }
+    drift = None
     if t is not None:
-        sig.update(force_drift=x[12:15], torque_drift=x[15:18],
-                   sigma_force_drift=sd[12:15], sigma_torque_drift=sd[15:18])
-    return params, cov, names, rank, p, cond, sig
+        drift = {"force": x[12:15], "torque": x[15:18],
+                 "sigma_force": sd[12:15], "sigma_torque": sd[15:18]}
+    return _Solution(
+        params=params, covariance=cov, names=names, rank=rank, condition=cond,
+        sigma={"mass": float(np.sqrt(u @ cov[:3, :3] @ u)) / G0,  # ∂m/∂G = û/g
+               "com": sd[3:6], "force_bias": sd[6:9], "torque_bias": sd[9:12],
+               "tilt": sigma_tilt},
+        sigma_force=s_f, sigma_torque=s_t, residuals=r, tilt=tilt, drift=drift,
+    )
 
 
 # --- prediction and planning ------------------------------------------------------------------
@@ -778,8 +884,6 @@ def predict_wrench(
 
     ``t`` is time relative to ``drift["t_ref"]`` (s) when a drift is given.
     """
-    from dentical.control.wrench import gravity_wrench
-
     w = gravity_wrench(R_BS, params)
     if drift is not None and t is not None:
         w = w + np.concatenate(
@@ -815,14 +919,10 @@ def predicted_uncertainty(
         ``torque_bias`` (3,) N·m; infinite σ where the set is rank deficient.
     """
     g = np.asarray(g_S, float)
-    n = len(g)
-    Af = _design_force(g).reshape(3 * n, 4)
-    At = _design_torque(g).reshape(3 * n, 6)
-    Af, At = Af.T @ Af, At.T @ At
-    lf, _, _ = _scaled_eig(Af)
-    lt, _, _ = _scaled_eig(At)
+    Af, _, At, _ = _normal_equations(g, np.zeros((len(g), 6)), None)
+    lf, lt = _scaled_eig(Af)[0], _scaled_eig(At)[0]
     lam = np.concatenate([lf, lt])
-    rank = int(np.sum(lf > lf[-1] * RANK_RTOL**2) + np.sum(lt > lt[-1] * RANK_RTOL**2))
+    rank = _numerical_rank(lf) + _numerical_rank(lt)
     inf3 = np.full(3, np.inf)
     out = {"condition": float("inf"), "rank": rank, "mass": float("inf"), "com": inf3,
            "force_bias": inf3, "torque_bias": inf3}
@@ -843,7 +943,7 @@ def predicted_uncertainty(
     return out
 
 
-# --- adapters: tables in, named-unit summaries out ---------------------------------------------
+# --- adapter: a CSV table in -------------------------------------------------------------------
 
 
 def sensor_orientations(table, T_flange_sensor: np.ndarray | None = None, robot=None) -> np.ndarray:
@@ -858,166 +958,3 @@ def sensor_orientations(table, T_flange_sensor: np.ndarray | None = None, robot=
     if T_flange_sensor is None:
         return R_BF
     return R_BF @ np.asarray(T_flange_sensor, float)[:3, :3]
-
-
-def fit_summary(fit: GravityFit, sensor_mount=(0.0,) * 6, source: str = "", where=None) -> dict:
-    """The fit as plain numbers in named units, with warnings and a verdict.
-
-    Keys follow the ``--json`` contract of ``dentical gravity-fit`` (``mass_kg``, ``com_mm``,
-    ``force_bias_N``, ``torque_bias_Nm``, ``sigma``, ``rms_force_N``, ``rms_torque_Nm``,
-    ``max_force_N``, ``condition``, ``rank``, ``n_rows``; ``tilt_deg`` for the tilt model;
-    ``holdout`` when used) plus diagnostics. ``where(i)`` names input row i in warnings
-    (e.g. :meth:`dentical.io.csvio.Table.where`); default "row i+1".
-    """
-    p, sg = fit.params, fit.sigma
-    nf, nt = fit.noise_force, fit.noise_torque
-    s: dict = {
-        "source": source,
-        "model": fit.model,
-        "mass_kg": p.mass,
-        "com_mm": np.asarray(p.com) * 1e3,
-        "force_bias_N": np.asarray(p.force_bias),
-        "torque_bias_Nm": np.asarray(p.torque_bias),
-        "sigma": {
-            "mass_kg": sg["mass"],
-            "com_mm": np.asarray(sg["com"]) * 1e3,
-            "force_bias_N": np.asarray(sg["force_bias"]),
-            "torque_bias_Nm": np.asarray(sg["torque_bias"]),
-        },
-        "rms_force_N": fit.rms_force,
-        "rms_torque_Nm": fit.rms_torque,
-        "max_force_N": fit.max_force,
-        "max_torque_Nm": fit.max_torque,
-        "condition": fit.condition,
-        "max_condition": fit.max_condition,
-        "rank": fit.rank,
-        "n_params": fit.n_params,
-        "n_rows": fit.n_rows,
-        "n_poses": fit.n_poses,
-        "n_directions": fit.n_directions,
-        "chi2_reduced": fit.chi2_reduced,
-        "dof": fit.dof,
-        "noise_force_N": nf,
-        "noise_torque_Nm": nt,
-        "sigma_force_N": fit.sigma_force,
-        "sigma_torque_Nm": fit.sigma_torque,
-        "sensor_mount": list(sensor_mount),
-        "gravity_direction_base": np.asarray(p.gravity_base) / np.linalg.norm(p.gravity_base),
-    }
-    if fit.tilt is not None:
-        s["tilt_deg"] = float(np.degrees(fit.tilt))
-        s["sigma"]["tilt_deg"] = float(np.degrees(sg["tilt"]))
-    if fit.drift is not None:
-        d = fit.drift
-        s["drift"] = {
-            "force_mN_per_min": np.asarray(d["force"]) * 60e3,
-            "torque_mNm_per_min": np.asarray(d["torque"]) * 60e3,
-            "sigma_force_mN_per_min": np.asarray(d["sigma_force"]) * 60e3,
-            "sigma_torque_mNm_per_min": np.asarray(d["sigma_torque"]) * 60e3,
-            "t_ref_s": d["t_ref"],
-        }
-    warnings = []
-    if fit.holdout is not None:
-        h = fit.holdout
-        s["holdout"] = {
-            "poses": (h.poses + 1).tolist(),
-            "n_rows": int(len(h.rows)),
-            "rms_force_N": h.rms_force,
-            "rms_torque_Nm": h.rms_torque,
-            "max_force_N": h.max_force,
-            "max_torque_Nm": h.max_torque,
-        }
-        if h.rms_force > 3 * fit.rms_force or h.rms_torque > 3 * fit.rms_torque:
-            warnings.append(
-                f"held-out residuals (RMS {h.rms_force * 1e3:.1f} mN, {h.rms_torque * 1e3:.2f} "
-                f"mN·m) are over 3x the fit's: the model does not predict new poses well"
-            )
-    suspects = suspect_rows(fit)
-    for i, what, size in suspects[:3]:
-        loc = where(i) if where is not None else f"row {i + 1}"
-        warnings.append(
-            f"{loc}: {what} residual is {size:.1f}x the typical one: a disturbed or unsettled "
-            "sample? check it, or remove the row and fit again"
-        )
-    if len(suspects) > 3:
-        warnings.append(f"{len(suspects)} residuals in all stand out")
-    if fit.condition > CONDITION_WARN:
-        warnings.append(
-            f"condition number {fit.condition:.3g} > {CONDITION_WARN:g}: some parameters are "
-            "weakly determined; gravity-plan proposes better-spread poses"
-        )
-    if fit.n_poses < 6:
-        warnings.append(f"only {fit.n_poses} poses: 12-24 are recommended")
-    ratio = max(fit.rms_force / nf, fit.rms_torque / nt)
-    if fit.chi2_reduced <= 4 and fit.condition <= CONDITION_WARN and not warnings:
-        verdict, reason = "good", (
-            f"residuals within {max(ratio, 0):.1f}x the expected noise and well-conditioned poses"
-        )
-    elif fit.chi2_reduced <= 25:
-        verdict, reason = "usable", "see the warnings" if warnings else (
-            f"residuals {ratio:.1f}x the expected noise"
-        )
-    else:
-        verdict, reason = "poor", (
-            f"residuals {ratio:.1f}x the expected noise: check that every pose settled, the "
-            "motor was off, the cable did not pull, and the sensor mount and units are right"
-        )
-    s["verdict"], s["verdict_reason"] = verdict, reason
-    s["warnings"] = warnings
-    return s
-
-
-def suspect_rows(fit: GravityFit, threshold: float = 4.0) -> list[tuple[int, str, float]]:
-    """Fitted rows whose force or torque residual is far beyond the others.
-
-    Returns ``(row index, "force" | "torque", size)`` for residual norms above
-    ``threshold``·√3·s, largest first, with s a robust per-component scale (1.4826 × the median
-    absolute residual, so that the suspect row does not inflate it). A disturbed sample (a
-    bump, a pose that had not settled) shows up here before it shows in the parameters.
-    """
-    out = []
-    for lo, name in ((0, "force"), (3, "torque")):
-        res = fit.residuals[:, lo : lo + 3]
-        s = 1.4826 * float(np.median(np.abs(res)))
-        if not s > 0:
-            continue
-        r = np.sqrt(np.sum(res**2, axis=1)) / (np.sqrt(3) * s)
-        out += [(int(fit.fit_rows[i]), name, float(r[i])) for i in np.flatnonzero(r > threshold)]
-    return sorted(out, key=lambda x: -x[2])
-
-
-def profile_section(summary: dict) -> dict:
-    """The ``[gravity]`` profile section (named units) from :func:`fit_summary`."""
-    def lst(v):
-        return [float(x) for x in np.asarray(v).reshape(-1)]
-
-    sg = summary["sigma"]
-    sec = {
-        "model": summary["model"],
-        "mass_kg": float(summary["mass_kg"]),
-        "com_mm": lst(summary["com_mm"]),
-        "force_bias_N": lst(summary["force_bias_N"]),
-        "torque_bias_Nm": lst(summary["torque_bias_Nm"]),
-        "sensor_mount": lst(summary["sensor_mount"]),
-        "rms_force_N": float(summary["rms_force_N"]),
-        "rms_torque_Nm": float(summary["rms_torque_Nm"]),
-        "condition": float(summary["condition"]),
-        "n_rows": int(summary["n_rows"]),
-        "source": summary["source"],
-    }
-    if "tilt_deg" in summary:
-        sec["tilt_deg"] = float(summary["tilt_deg"])
-        sec["gravity_direction_base"] = lst(summary["gravity_direction_base"])
-    if "drift" in summary:
-        d = summary["drift"]
-        sec["force_drift_mN_per_min"] = lst(d["force_mN_per_min"])
-        sec["torque_drift_mNm_per_min"] = lst(d["torque_mNm_per_min"])
-        sec["bias_time_s"] = float(d["t_ref_s"])
-    sec["sigma"] = {
-        "mass_kg": float(sg["mass_kg"]),
-        "com_mm": lst(sg["com_mm"]),
-        "force_bias_N": lst(sg["force_bias_N"]),
-        "torque_bias_Nm": lst(sg["torque_bias_Nm"]),
-        **({"tilt_deg": float(sg["tilt_deg"])} if "tilt_deg" in sg else {}),
-    }
-    return sec

@@ -21,10 +21,17 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from dentical.calibration.gravity import NOISE_FORCE, NOISE_TORQUE, predicted_uncertainty
+from dentical.calibration.gravity import (
+    NOISE_FORCE,
+    NOISE_TORQUE,
+    design_force,
+    design_torque,
+    predicted_uncertainty,
+)
 from dentical.control.wrench import G_BASE
 from dentical.errors import GeometryError, InputError
 from dentical.kinematics.forward import joint_frames
+from dentical.kinematics.jacobian import singularity_distances
 from dentical.kinematics.robot import SerialRobot, meca500_r3
 
 #: default tip box (m) in the base frame: in front of the Meca500, above its base plate
@@ -111,13 +118,7 @@ def pose_features(
     g = np.einsum("nji,j->ni", R_BS, np.asarray(G_BASE) / np.linalg.norm(G_BASE))
     tip = p_BF + R_BF @ T_FT[:3, 3]
     tool_z = R_BF @ T_FT[:3, 2]
-    z = R[:, :, :, 2]
-    wrist = _angle(z[:, 3], z[:, 5])
-    wrist = np.minimum(wrist, np.pi - wrist)
-    upper, fore = p[:, 2] - p[:, 1], p[:, 3] - p[:, 2]
-    elbow = _angle(upper, fore)
-    elbow = np.minimum(elbow, np.pi - elbow)
-    shoulder = np.linalg.norm(np.cross(z[:, 0], p[:, 3] - p[:, 0]), axis=-1)
+    wrist, elbow, shoulder = singularity_distances(R, p)
     return {
         "g_sensor": g,
         "tip": tip,
@@ -129,17 +130,11 @@ def pose_features(
 
 
 def _blocks(g: np.ndarray, noise_force: float, noise_torque: float):
-    """Per-row information increments of the force (4×4) and torque (6×6) blocks."""
-    n = len(g)
-    Hf = np.zeros((n, 3, 4))
-    Hf[:, :, 0] = g
-    Hf[:, [0, 1, 2], [1, 2, 3]] = 1.0
-    Ht = np.zeros((n, 3, 6))
-    gx, gy, gz = g[:, 0], g[:, 1], g[:, 2]
-    Ht[:, 0, 1], Ht[:, 0, 2] = gz, -gy
-    Ht[:, 1, 0], Ht[:, 1, 2] = -gz, gx
-    Ht[:, 2, 0], Ht[:, 2, 1] = gy, -gx
-    Ht[:, [0, 1, 2], [3, 4, 5]] = 1.0
+    """Per-row information matrices of the force (N, 4, 4) and torque (N, 6, 6) blocks.
+
+    ``g`` (N, 3) is gravity in S (m/s²); the information is ``Hᵀ·H/σ²`` of each row's design.
+    """
+    Hf, Ht = design_force(g), design_torque(g)
     If = np.einsum("nij,nik->njk", Hf, Hf) / noise_force**2
     It = np.einsum("nij,nik->njk", Ht, Ht) / noise_torque**2
     return If, It
@@ -202,12 +197,20 @@ def _select(g: np.ndarray, k: int, min_sep: float, noise_force: float, noise_tor
 
 
 def _move_time(qa: np.ndarray, qb: np.ndarray, vmax: np.ndarray) -> np.ndarray:
-    """Point-to-point joint move time (s): the slowest joint at its speed limit."""
-    return np.max(np.abs(qb - qa) / vmax, axis=-1)
+    """Point-to-point joint move time (s): the slowest joint at its speed limit.
+
+    A joint without a speed limit (a model file without one) counts at 1 rad/s, so that the
+    ordering still shortens its moves.
+    """
+    v = np.where(np.isfinite(vmax) & (vmax > 0), vmax, 1.0)
+    return np.max(np.abs(qb - qa) / v, axis=-1)
 
 
 def _order(q: np.ndarray, start: np.ndarray, cost: np.ndarray) -> list[int]:
-    """Open path through all poses from ``start`` (index 0 of ``cost``): NN then 2-opt."""
+    """Open path through all poses from ``start`` (index 0 of ``cost``): NN then 2-opt.
+
+    ``cost`` (k+1, k+1) must be symmetric. Returns the visiting order as indices into ``q``.
+    """
     k = len(q)
     todo = set(range(1, k + 1))
     path = [0]
@@ -215,20 +218,21 @@ def _order(q: np.ndarray, start: np.ndarray, cost: np.ndarray) -> list[int]:
         nxt = min(todo, key=lambda j: cost[path[-1], j])
         path.append(nxt)
         todo.remove(nxt)
-
-    def length(pth):
-        return sum(cost[a, b] for a, b in zip(pth[:-1], pth[1:]))
-
-    best = length(path)
+    # 2-opt: reversing path[i..j] only changes the edges into path[i] and out of path[j]
+    # (none out of the last pose), so each candidate costs O(1)
     improved = True
     while improved:
         improved = False
         for i in range(1, k):
             for j in range(i + 1, k + 1):
-                cand = path[:i] + path[i : j + 1][::-1] + path[j + 1 :]
-                c = length(cand)
-                if c < best - 1e-12:
-                    path, best, improved = cand, c, True
+                a, b, c = path[i - 1], path[i], path[j]
+                delta = cost[a, c] - cost[a, b]
+                if j < k:
+                    d = path[j + 1]
+                    delta += cost[b, d] - cost[c, d]
+                if delta < -1e-12:
+                    path[i : j + 1] = path[i : j + 1][::-1]
+                    improved = True
     return [p - 1 for p in path[1:]]
 
 
@@ -294,10 +298,17 @@ def plan_gravity_poses(
     lo, hi = np.asarray(box[0], float), np.asarray(box[1], float)
     if lo.shape != (3,) or hi.shape != (3,) or np.any(lo >= hi):
         raise InputError("box: need xmin<xmax, ymin<ymax, zmin<zmax")
+    span = robot.upper - robot.lower
+    narrow = np.flatnonzero(np.isfinite(span) & (span <= 2 * margin))
+    if len(narrow):
+        j = int(narrow[0])
+        raise InputError(
+            f"margin {np.degrees(margin):.1f} deg leaves no range for joint {j + 1} "
+            f"({np.degrees(robot.lower[j]):.0f}..{np.degrees(robot.upper[j]):.0f} deg); "
+            "reduce --margin-deg"
+        )
     rng = np.random.default_rng(seed)
     Q = robot.random_configurations(n_samples, rng, margin=margin)
-    if Q.size == 0 or not np.all(np.isfinite(Q)):
-        raise InputError(f"margin {np.degrees(margin):.1f} deg leaves no joint range")
     feat = pose_features(robot, Q, T_flange_sensor, T_flange_tool)
     ok = (
         np.all((feat["tip"] >= lo) & (feat["tip"] <= hi), axis=1)
@@ -308,11 +319,14 @@ def plan_gravity_poses(
     )
     n_ok = int(ok.sum())
     if n_ok < 3 * k:
+        up = (f", the tool at most {np.degrees(max_tool_up):.0f} deg from hanging"
+              if max_tool_up < np.pi else "")
         raise GeometryError(
             f"only {n_ok} of {n_samples} random configurations keep the tip in the box "
-            f"{np.round(lo * 1e3).tolist()}..{np.round(hi * 1e3).tolist()} mm, away from "
-            f"singularities and {np.degrees(margin):.0f} deg from the joint limits; enlarge "
-            "the box or reduce the margin"
+            f"{np.round(lo * 1e3).tolist()}..{np.round(hi * 1e3).tolist()} mm{up}, away from "
+            f"singularities and {np.degrees(margin):.0f} deg from the joint limits (need "
+            f"{3 * k}); enlarge the box, reduce the margin"
+            + (" or raise the tool-up limit" if up else "")
         )
     Qc = Q[ok]
     fc = {key: v[ok] for key, v in feat.items()}

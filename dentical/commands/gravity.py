@@ -28,11 +28,10 @@ sensor_mount_option = click.option(
 
 def _mount(text):
     """``--sensor-mount`` → (values in mm/deg, T_flange_sensor in m)."""
-    from dentical.io.units import pose_si_from_mecademic
-    from dentical.kinematics.rotations import transform_from_pose
+    from dentical.control.wrench import T_flange_sensor
 
     vals = [0.0] * 6 if text is None else parse_floats(text, 6, "--sensor-mount")
-    return vals, transform_from_pose(pose_si_from_mecademic(vals))
+    return vals, T_flange_sensor(vals)
 
 
 # --- gravity-fit --------------------------------------------------------------------------------
@@ -79,6 +78,7 @@ def gravity_fit(static_csv, sensor_mount, model, holdout, drift, noise_force, no
     check_output_path(output)
     check_output_path(plot)
     from dentical.calibration import gravity as G
+    from dentical.calibration import gravity_report
 
     mount_vals, T_FS = _mount(sensor_mount)
     from dentical.io.csvio import read_table
@@ -89,24 +89,33 @@ def gravity_fit(static_csv, sensor_mount, model, holdout, drift, noise_force, no
         raise InputError(f"{table.source}: --drift needs a time column t (s) in the header")
     robot = load_robot_model(robot_model) if table.has("joints") and not table.has("pose") else None
     R_BS = G.sensor_orientations(table, T_FS, robot)
+    # a pose column groups rows by label (revisits, jittery angles); else equal orientations
+    pose_of_row, labels = None, None
+    if "pose" in table.extra:
+        blank = [i for i, v in enumerate(table.extra["pose"]) if not v.strip()]
+        if blank:
+            raise InputError(f"{table.where(blank[0])}: the pose column is empty (label every "
+                             "row, or remove the column to group rows by orientation)")
+        pose_of_row, labels = G.poses_from_labels(table.extra["pose"])
     fit = G.fit_gravity(
         R_BS, table.wrenches(), model=model, t=table.columns.get("t"), drift=drift,
-        holdout=holdout,
+        holdout=holdout, pose_of_row=pose_of_row,
         noise_force=noise_force or G.NOISE_FORCE, noise_torque=noise_torque or G.NOISE_TORQUE,
         max_condition=max_condition or G.CONDITION_MAX,
     )
-    summary = G.fit_summary(fit, sensor_mount=mount_vals, source=table.source, where=table.where)
+    summary = gravity_report.fit_summary(fit, sensor_mount=mount_vals, source=table.source,
+                                         where=table.where, pose_labels=labels)
     for w in summary["warnings"]:
         warn(w)
     if plot:
-        _plot_residuals(fit, plot, table.source)
+        _plot_residuals(fit, plot, table.source, labels)
     if profile:
         from dentical.io.profile import update_profile
 
-        update_profile(profile, "gravity", G.profile_section(summary))
-    if output:
+        update_profile(profile, "gravity", gravity_report.profile_section(summary))
+    if output and output != "-":
         emit_json(summary, output)
-    if as_json:
+    if as_json or output == "-":  # `-o -` is the JSON on stdout, without the tables
         emit_json(summary)
         return
     _render_fit(summary, fit, profile, plot, output)
@@ -130,6 +139,9 @@ def _render_fit(s, fit, profile, plot, output):
         for i, ax in enumerate("xyz"):
             rows.append((f"force drift {ax} [mN/min]", fmt(d["force_mN_per_min"][i], 2),
                          fmt(d["sigma_force_mN_per_min"][i], 2)))
+        for i, ax in enumerate("xyz"):
+            rows.append((f"torque drift {ax} [mN·m/min]", fmt(d["torque_mNm_per_min"][i], 3),
+                         fmt(d["sigma_torque_mNm_per_min"][i], 3)))
     c = console()
     c.print(make_table(
         f"Gravity fit ({s['model']} model) — {s['n_rows']} rows, {s['n_poses']} poses, "
@@ -158,7 +170,8 @@ def _render_fit(s, fit, profile, plot, output):
             c.print(f"Wrote {label}: {path}")
 
 
-def _plot_residuals(fit, path, source):
+def _plot_residuals(fit, path, source, pose_labels=None):
+    """Residuals per pose (x) and axis (colour), force above torque, as a PNG."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -195,7 +208,7 @@ def _plot_residuals(fit, path, source):
                bbox_to_anchor=(0.5, 0.95), frameon=False)
     axes[1].set_xlabel("pose")
     n_p = int(poses.max()) + 1
-    axes[1].set_xticks(np.arange(1, n_p + 1))
+    axes[1].set_xticks(np.arange(1, n_p + 1), labels=pose_labels)
     fig.suptitle(f"gravity-fit residuals ({fit.model} model): {source}")
     fig.tight_layout(rect=(0, 0, 1, 0.92))
     with atomic_open(path, "wb") as fh:
@@ -207,8 +220,8 @@ def _plot_residuals(fit, path, source):
 
 
 @click.command("gravity-plan")
-@click.option("-k", "--count", type=click.IntRange(min=4), default=12, show_default=True,
-              help="Number of poses to plan.")
+@click.option("-k", "--count", type=click.IntRange(4, 100), default=12, show_default=True,
+              help="Number of poses to plan (12-24 recommended).")
 @click.option("--box", default="100,-200,100,320,200,420", show_default=True,
               metavar="XMIN,YMIN,ZMIN,XMAX,YMAX,ZMAX",
               help="Box (mm, base frame) the tool tip must stay in.")
@@ -236,7 +249,8 @@ def gravity_plan(count, box, margin_deg, max_tool_up_deg, noise_force, noise_tor
     Joint configurations stay within the joint limits less a margin, keep the tool tip
     in the box and avoid the wrist, elbow and shoulder singularities; their gravity
     directions in the sensor frame make a D-optimal, well-conditioned fit; they are ordered
-    to minimise joint travel from the zero configuration. -o writes j1..j6 (deg) to record.
+    to minimise the joint-move time from the zero configuration. -o writes j1..j6 (deg) to
+    record (`-o -`: to standard output, alone).
 
     \b
     Examples:
@@ -244,6 +258,8 @@ def gravity_plan(count, box, margin_deg, max_tool_up_deg, noise_force, noise_tor
       dentical gravity-plan --box 150,-150,150,300,150,400 --margin-deg 15 --json
     """
     check_output_path(output)
+    if output == "-" and as_json:
+        raise InputError("-o - and --json would both write to standard output: give -o a file")
     import numpy as np
 
     from dentical.calibration.gravity_plan import plan_gravity_poses
@@ -256,7 +272,7 @@ def gravity_plan(count, box, margin_deg, max_tool_up_deg, noise_force, noise_tor
     if np.any(lo >= hi):
         raise InputError(f"--box {box}: need XMIN<XMAX, YMIN<YMAX, ZMIN<ZMAX")
     _, T_FS = _mount(sensor_mount)
-    trf_v = trf_from_options(trf, profile, strict=False)
+    trf_v = trf_from_options(trf, profile)  # --profile is asked for its [axis]: strict
     T_FT = None if trf_v is None else T_flange_tool_from_trf(pose_si_from_mecademic(trf_v))
     robot = load_robot_model(robot_model)
     plan = plan_gravity_poses(
@@ -300,6 +316,8 @@ def gravity_plan(count, box, margin_deg, max_tool_up_deg, noise_force, noise_tor
     if as_json:
         emit_json(summary)
         return
+    if output == "-":  # the CSV alone on stdout, ready to pipe
+        return
     rows = []
     for i in range(count):
         rows.append((i + 1, *[f"{v:.1f}" for v in q_deg[i]], f"{plan.tool_tilt[i] / DEG:.0f}",
@@ -311,7 +329,7 @@ def gravity_plan(count, box, margin_deg, max_tool_up_deg, noise_force, noise_tor
     c.print(make_table(
         f"Gravity plan: {count} poses in visiting order (joints in deg; tip = {tool})",
         ("#", "j1", "j2", "j3", "j4", "j5", "j6", "tilt°", "tip x,y,z [mm]"), rows,
-        box=rich_box.SIMPLE_HEAD))
+        box=rich_box.SIMPLE_HEAD, pad_edge=False))
     sg = summary["predicted"]["sigma"]
     c.print(make_table(
         f"Predicted for noise {noise_force * 1e3:g} mN, {noise_torque * 1e3:g} mN·m per sample",

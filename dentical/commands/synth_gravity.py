@@ -11,7 +11,7 @@ from dentical.commands._common import check_output_path, console, emit_json, jso
 @click.option("-o", "--output", type=click.Path(dir_okay=False), required=True,
               help="CSV to write (atomically): pose,t_s,j1..j6,fx,fy,fz,tx_Nmm,ty_Nmm,tz_Nmm.")
 @click.option("--seed", type=int, default=1, show_default=True, help="Noise seed.")
-@click.option("--poses", type=click.IntRange(min=4), default=16, show_default=True,
+@click.option("--poses", type=click.IntRange(4, 100), default=16, show_default=True,
               help="Poses, planned as gravity-plan would.")
 @click.option("--plan-seed", type=int, default=0, show_default=True, help="gravity-plan seed.")
 @click.option("--passes", type=click.IntRange(min=1), default=1, show_default=True,

@@ -29,6 +29,8 @@ from typing import Any
 
 import numpy as np
 
+from dentical.errors import InputError
+
 #: standard gravity (m/s²)
 G0 = 9.80665
 #: gravity in the base frame for a level base (m/s²)
@@ -66,32 +68,53 @@ class GravityParams:
         Raises
         ------
         dentical.errors.InputError
-            A key is missing or has the wrong length.
+            A key is missing, is not numeric, has the wrong length, or the mass is not
+            positive.
         """
-        from dentical.errors import InputError
-
-        def vec(key: str, scale: float) -> tuple[float, float, float]:
-            if key not in section:
-                raise InputError(f"{source}: [gravity] has no {key} (run dentical gravity-fit)")
-            v = section[key]
-            if not isinstance(v, (list, tuple)) or len(v) != 3:
-                raise InputError(f"{source}: [gravity].{key} must be a list of 3 numbers")
-            return tuple(float(x) * scale for x in v)  # type: ignore[return-value]
-
-        if "mass_kg" not in section:
-            raise InputError(f"{source}: [gravity] has no mass_kg (run dentical gravity-fit)")
-        gdir = section.get("gravity_direction_base")
+        mass = _profile_numbers(section, "mass_kg", None, source)[0]
+        if not mass > 0:
+            raise InputError(f"{source}: [gravity].mass_kg = {mass:g} is not positive "
+                             "(run dentical gravity-fit again)")
         gravity = G_BASE
-        if gdir is not None:
-            n = math.sqrt(sum(float(x) ** 2 for x in gdir))
-            gravity = tuple(G0 * float(x) / n for x in gdir)  # type: ignore[assignment]
+        if "gravity_direction_base" in section:
+            d = _profile_numbers(section, "gravity_direction_base", 3, source)
+            n = math.sqrt(sum(x * x for x in d))
+            if not n > 0:
+                raise InputError(f"{source}: [gravity].gravity_direction_base is a zero vector")
+            gravity = tuple(G0 * x / n for x in d)  # type: ignore[assignment]
         return cls(
-            mass=float(section["mass_kg"]),
-            com=vec("com_mm", 1e-3),
-            force_bias=vec("force_bias_N", 1.0),
-            torque_bias=vec("torque_bias_Nm", 1.0),
+            mass=mass,
+            com=tuple(1e-3 * x for x in _profile_numbers(section, "com_mm", 3, source)),  # type: ignore[arg-type]
+            force_bias=tuple(_profile_numbers(section, "force_bias_N", 3, source)),  # type: ignore[arg-type]
+            torque_bias=tuple(_profile_numbers(section, "torque_bias_Nm", 3, source)),  # type: ignore[arg-type]
             gravity_base=gravity,  # type: ignore[arg-type]
         )
+
+
+def _profile_numbers(section: Mapping[str, Any], key: str, n: int | None, source: str) -> list[float]:
+    """``[gravity].key`` as finite floats: a list of ``n``, or one number when ``n`` is None."""
+    if key not in section:
+        raise InputError(f"{source}: [gravity] has no {key} (run dentical gravity-fit)")
+    v = section[key]
+    vals = [v] if n is None else v
+    what = "a number" if n is None else f"a list of {n} numbers"
+    if n is not None and (not isinstance(v, (list, tuple)) or len(v) != n):
+        raise InputError(f"{source}: [gravity].{key} must be {what}")
+    try:
+        out = [float(x) for x in vals]
+    except (TypeError, ValueError):
+        raise InputError(f"{source}: [gravity].{key} must be {what}") from None
+    if not all(math.isfinite(x) for x in out) or any(isinstance(x, bool) for x in vals):
+        raise InputError(f"{source}: [gravity].{key} must be {what}")
+    return out
+
+
+def T_flange_sensor(mount: Sequence[float]) -> np.ndarray:
+    """The sensor frame in the flange frame (4×4, m) from ``x,y,z,α,β,γ`` (mm, deg, mobile XYZ)."""
+    from dentical.io.units import pose_si_from_mecademic
+    from dentical.kinematics.rotations import transform_from_pose
+
+    return transform_from_pose(pose_si_from_mecademic([float(x) for x in mount]))
 
 
 def T_flange_sensor_from_profile(section: Mapping[str, Any], source: str = "profile") -> np.ndarray:
@@ -99,14 +122,9 @@ def T_flange_sensor_from_profile(section: Mapping[str, Any], source: str = "prof
 
     Identity when the key is absent (the default mount of the design document).
     """
-    from dentical.errors import InputError
-    from dentical.io.units import pose_si_from_mecademic
-    from dentical.kinematics.rotations import transform_from_pose
-
-    v = section.get("sensor_mount", [0.0] * 6)
-    if not isinstance(v, (list, tuple)) or len(v) != 6:
-        raise InputError(f"{source}: [gravity].sensor_mount must be 6 numbers (mm, deg)")
-    return transform_from_pose(pose_si_from_mecademic([float(x) for x in v]))
+    if "sensor_mount" not in section:
+        return np.eye(4)
+    return T_flange_sensor(_profile_numbers(section, "sensor_mount", 6, source))
 
 
 # --- batch (numpy) -----------------------------------------------------------------------------

@@ -194,6 +194,35 @@ def _angle_between(u: np.ndarray, v: np.ndarray) -> np.ndarray:
     return np.arctan2(np.linalg.norm(np.cross(u, v), axis=-1), np.sum(u * v, axis=-1))
 
 
+def singularity_distances(Rs: np.ndarray, ps: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Distances to the wrist, elbow and shoulder singularities of a 6R spherical-wrist arm.
+
+    Parameters
+    ----------
+    Rs, ps : ndarray, shapes (..., 6, 3, 3) and (..., 6, 3)
+        Joint frames from :func:`~dentical.kinematics.forward.joint_frames`.
+
+    Returns
+    -------
+    wrist : ndarray, shape (...)
+        Angle between joint axes 4 and 6 (rad; |θ5|, 0 at the wrist singularity).
+    elbow : ndarray, shape (...)
+        Angle of the arm from fully stretched or folded (rad): J2, J3 and the wrist centre
+        collinear.
+    shoulder : ndarray, shape (...)
+        Distance of the wrist centre (origin of joint frame 4) from the joint-1 axis (m).
+    """
+    z = Rs[..., :, :, 2]
+    wc = ps[..., 3, :]
+    # a line folding back on itself is the same singularity, hence min(θ, π − θ)
+    wrist = _angle_between(z[..., 3, :], z[..., 5, :])
+    wrist = np.minimum(wrist, np.pi - wrist)
+    elbow = _angle_between(ps[..., 2, :] - ps[..., 1, :], wc - ps[..., 2, :])
+    elbow = np.minimum(elbow, np.pi - elbow)
+    shoulder = np.linalg.norm(np.cross(z[..., 0, :], wc - ps[..., 0, :]), axis=-1)
+    return wrist, elbow, shoulder
+
+
 def singularity_report(robot: SerialRobot, q: np.ndarray) -> SingularityReport:
     """Singularity distances for one configuration of a 6R arm with a spherical wrist.
 
@@ -207,17 +236,7 @@ def singularity_report(robot: SerialRobot, q: np.ndarray) -> SingularityReport:
     if robot.n != 6:
         nan = float("nan")
         return SingularityReport(nan, nan, nan, float(sv[-1]), float(np.prod(sv)))
-    z = Rs[:, :, 2]
-    wc = ps[3]
-    # wrist: axes 4 and 6 parallel (a line folding back is the same singularity)
-    wrist = _angle_between(z[3], z[5])
-    wrist = min(wrist, np.pi - wrist)
-    # elbow: J2, J3 and the wrist centre collinear in the arm plane
-    upper, fore = ps[2] - ps[1], wc - ps[2]
-    elbow = _angle_between(upper, fore)
-    elbow = min(elbow, np.pi - elbow)
-    # shoulder: wrist centre on the J1 axis
-    shoulder = np.linalg.norm(np.cross(z[0], wc - ps[0]))
+    wrist, elbow, shoulder = singularity_distances(Rs, ps)
     return SingularityReport(
         wrist_deg=float(np.degrees(wrist)),
         elbow_deg=float(np.degrees(elbow)),

@@ -144,6 +144,7 @@ def test_csv_errors(tmp_path):
     p = _write(tmp_path, "\n".join(no_t) + "\n", "no_t.csv")
     assert run("gravity-fit", p).exit_code == 0
     one_line_error(run("gravity-fit", p, "--drift"), "--drift needs a time column t")
+    one_line_error(run("gravity-fit", _cell(tmp_path, 4, 0, " ")), "line 5: the pose column is empty")
 
 
 def test_geometry_refusal_through_cli(tmp_path):
@@ -201,3 +202,84 @@ def test_disturbed_row_is_named(tmp_path):
     assert "bump.csv: line 8: force residual is" in res.stderr
     assert any("line 8" in w for w in json.loads(res.stdout)["warnings"])
     assert "line 8" not in run("gravity-fit", STATIC).stderr
+
+
+def test_profile_compensates_the_recording(tmp_path):
+    """Through the profile (mm, N units), the runtime compensator leaves the fit residuals."""
+    from dentical.calibration.gravity import sensor_orientations
+    from dentical.control.wrench import T_flange_sensor_from_profile, WrenchCompensator
+    from dentical.io.csvio import read_table
+
+    prof = tmp_path / "p.toml"
+    for model in ("standard", "tilt"):
+        d = json.loads(run("gravity-fit", STATIC, "--model", model, "--profile", str(prof),
+                           "--json").stdout)
+        sec = load_profile(prof)["gravity"]
+        comp = WrenchCompensator(GravityParams.from_profile(sec))
+        t = read_table(STATIC)
+        R = sensor_orientations(t, T_flange_sensor_from_profile(sec))
+        res = np.array([comp.sensor_wrench(r, w) for r, w in zip(R, t.wrenches())])
+        assert np.sqrt(np.mean(res[:, :3] ** 2)) == pytest.approx(d["rms_force_N"], rel=1e-9)
+        assert np.sqrt(np.mean(res[:, 3:] ** 2)) == pytest.approx(d["rms_torque_Nm"], rel=1e-9)
+        if model == "tilt":
+            np.testing.assert_allclose(sec["gravity_direction_base"],
+                                       d["gravity_direction_base"], rtol=1e-12)
+
+
+def test_pose_column_groups_revisits_with_jitter(tmp_path):
+    """Joint angles that jitter by 0.001 deg between passes: the pose column keeps one pose."""
+    lines = (DATA / "static_drift.csv").read_text().splitlines()
+    out = [lines[0]]
+    for k, ln in enumerate(lines[1:]):
+        cells = ln.split(",")
+        if k >= 16:  # second pass
+            cells[2] = f"{float(cells[2]) + 0.001:.4f}"
+        out.append(",".join(cells))
+    p = _write(tmp_path, "\n".join(out) + "\n", "jitter.csv")
+    d = json.loads(run("gravity-fit", p, "--holdout", "2", "--json").stdout)
+    assert d["n_poses"] == 14 and d["n_rows"] == 28
+    assert all(isinstance(v, int) for v in d["holdout"]["poses"])
+    no_pose = _write(tmp_path, "\n".join(",".join(ln.split(",")[1:]) for ln in out) + "\n",
+                     "nopose.csv")
+    png = tmp_path / "nopose.png"
+    d = json.loads(run("gravity-fit", no_pose, "--holdout", "2", "--plot", str(png), "--json").stdout)
+    assert d["n_poses"] == 30  # without it every pass counts as its own poses
+    assert png.read_bytes()[:4] == b"\x89PNG"
+
+
+def test_units_mistakes_are_caught(tmp_path):
+    text = Path(STATIC).read_text()
+    one_line_error(run("gravity-fit", _write(tmp_path, text.replace("_Nmm", ""), "nmm.csv")),
+                   "centre of mass", "torque units")
+    big = [text.splitlines()[0]]
+    for ln in text.splitlines()[1:]:
+        c = ln.split(",")
+        c[8:11] = [f"{float(v) * 1e3:.3f}" for v in c[8:11]]
+        big.append(",".join(c))
+    res = run("gravity-fit", _write(tmp_path, "\n".join(big) + "\n", "mn.csv"), "--json")
+    assert res.exit_code == 0 and "forces in mN without a unit suffix" in res.stderr
+    assert json.loads(res.stdout)["verdict"] == "poor"
+
+
+def test_plan_refuses_impossible_margins_and_limits():
+    one_line_error(run("gravity-plan", "--margin-deg", "200"), "no range for joint 1")
+    one_line_error(run("gravity-plan", "--max-tool-up-deg", "5"), "raise the tool-up limit")
+
+
+def test_dash_output_is_the_machine_readable_result_alone(tmp_path):
+    res = run("gravity-fit", STATIC, "-o", "-")
+    assert res.exit_code == 0 and json.loads(res.stdout)["n_rows"] == 16
+    res = run("gravity-plan", "-k", "5", "-o", "-")
+    assert res.exit_code == 0 and res.stdout.startswith("j1,") and len(res.stdout.splitlines()) == 6
+    one_line_error(run("gravity-plan", "-k", "5", "-o", "-", "--json"), "standard output")
+
+
+def test_plan_profile_without_axis_is_an_error(tmp_path):
+    """--profile is read for its [axis] TRF: silently planning for the flange would misplace the box."""
+    prof = tmp_path / "p.toml"
+    prof.write_text("[meta]\nx = 1\n")
+    one_line_error(run("gravity-plan", "--profile", str(prof)), "no [axis] section")
+    prof.write_text("[axis]\nsettrf = [79.9, 0.1, 77.9, 0.0, 0.0, 0.0]\n")
+    a = json.loads(run("gravity-plan", "-k", "6", "--profile", str(prof), "--json").stdout)
+    b = json.loads(run("gravity-plan", "-k", "6", "--trf", "79.9,0.1,77.9,0,0,0", "--json").stdout)
+    assert a["joints_deg"] == b["joints_deg"] and a["tool_frame"].startswith("TRF 79.9")

@@ -71,6 +71,20 @@ def test_matches_explicit_least_squares(random_R, rng):
     np.testing.assert_allclose(f.params.torque_bias, theta[7:10], atol=1e-12)
     r = np.concatenate(y) - H @ theta
     np.testing.assert_allclose(f.rms_force, np.sqrt(np.mean(r.reshape(-1, 6)[:, :3] ** 2)), rtol=1e-9)
+    # 1σ = sqrt(diag(σ̂²(HᵀH)⁻¹)), σ̂ estimated per block (force rows, torque rows)
+    fr = np.tile([True] * 3 + [False] * 3, len(g))
+    Hf, Ht = H[fr][:, [0, 4, 5, 6]], H[~fr][:, [1, 2, 3, 7, 8, 9]]
+    s2f = np.sum(r[fr] ** 2) / (fr.sum() - 4)
+    s2t = np.sum(r[~fr] ** 2) / ((~fr).sum() - 6)
+    Cf, Ct = s2f * np.linalg.inv(Hf.T @ Hf), s2t * np.linalg.inv(Ht.T @ Ht)
+    np.testing.assert_allclose(f.sigma["mass"], np.sqrt(Cf[0, 0]), rtol=1e-9)
+    np.testing.assert_allclose(f.sigma["force_bias"], np.sqrt(np.diag(Cf)[1:]), rtol=1e-9)
+    np.testing.assert_allclose(f.sigma["torque_bias"], np.sqrt(np.diag(Ct)[3:]), rtol=1e-9)
+    # c = (m·c)/m to first order: Var(c_i) = Var(mc_i)/m² + (mc_i)²/m⁴·Var(m)
+    mc = theta[1:4]
+    np.testing.assert_allclose(
+        f.sigma["com"], np.sqrt(np.diag(Ct)[:3] / m**2 + mc**2 / m**4 * Cf[0, 0]), rtol=1e-9
+    )
 
 
 # --- rank-deficient families (REFERENCE.md §6) ------------------------------------------------
@@ -252,3 +266,79 @@ def test_tilt_model_sigma_is_honest_over_seeds(plan16):
         ]))
     std = np.asarray(z).std(axis=0)
     assert np.all((std > 0.7) & (std < 1.35)), std
+
+
+def test_torques_in_wrong_units_are_refused(random_R, rng):
+    """Torques in N·mm read as N·m put the centre of mass ~46 m out: refused, naming units."""
+    W = noisy_wrench(random_R, rng)
+    W[:, 3:] *= 1e3
+    with pytest.raises(GeometryError, match=r"centre of mass 4\d{4} mm .* torque units"):
+        G.fit_gravity(random_R, W)
+    with pytest.raises(GeometryError, match="not plausible"):
+        G.fit_gravity(random_R, W, model="tilt")
+
+
+def test_explicit_pose_index_groups_jittered_rows(random_R, rng):
+    """Rows whose orientations jitter are one pose when pose_of_row says so (hold-out too)."""
+    R = np.repeat(random_R, 2, axis=0)
+    jitter = Rotation.from_rotvec(rng.normal(0, 1e-5, (len(R), 3))).as_matrix()
+    R = R @ jitter
+    W = noisy_wrench(R, rng)
+    assert G.fit_gravity(R, W).n_poses == 32  # every row its own orientation
+    idx, labels = G.poses_from_labels([f"p{i // 2}" for i in range(32)])
+    assert labels[:2] == ["p0", "p1"] and idx[:4].tolist() == [0, 0, 1, 1]
+    f = G.fit_gravity(R, W, pose_of_row=idx, holdout=4)
+    assert f.n_poses == 12 and len(f.holdout.rows) == 8
+    assert np.all(idx[f.holdout.rows][::2] == idx[f.holdout.rows][1::2])
+    with pytest.raises(InputError, match="pose_of_row"):
+        G.fit_gravity(R, W, pose_of_row=idx[:-1])
+
+
+def test_tilt_sigma_when_exactly_level():
+    """The tilt's 1σ is finite and sensible at zero tilt, where the angle has no gradient."""
+    cov = np.diag([4e-6, 1e-6, 9e-6])  # N²
+    G_level = np.array([0.0, 0.0, -1.667])
+    tilt, s = G._tilt_angle_sigma(G_level, cov)
+    assert tilt == 0.0 and s == pytest.approx(2e-3 / 1.667)
+    # slightly tilted towards +x: the 1σ is that of the x component over |G|
+    tilt, s = G._tilt_angle_sigma(np.array([1e-3, 0.0, -1.667]), cov)
+    assert tilt == pytest.approx(1e-3 / 1.667, rel=1e-6) and s == pytest.approx(2e-3 / 1.667, rel=1e-5)
+
+
+def test_drift_without_a_time_spread_is_refused(plan16):
+    """A constant t column: the drift is the bias; the refusal says what the drift needs."""
+    ds = synth_static(plan16.q, seed=3, **IDEAL)
+    R = T_base_flange(meca500_r3(), ds.q)[:, :3, :3]
+    with pytest.raises(GeometryError, match=r"rank 10/16: .*drift.* needs times that spread"):
+        G.fit_gravity(R, ds.wrench, t=np.full(len(R), 5.0), drift=True)
+
+
+def test_tilt_model_converges_on_small_drifting_sets():
+    """Re-weighting makes Gauss–Newton converge linearly; it still stops on 6-pose sets."""
+    from dentical.calibration.gravity_plan import plan_gravity_poses
+
+    plan = plan_gravity_poses(6, seed=6, n_samples=4000)
+    R = T_base_flange(meca500_r3(), np.radians(np.round(np.degrees(plan.q), 4)))[:, :3, :3]
+    for seed in range(8):
+        ds = synth_static(plan.q, seed=seed, drift=True)
+        f = G.fit_gravity(R, ds.wrench, model="tilt", t=ds.t, drift=True)
+        s = G.fit_gravity(R, ds.wrench, t=ds.t, drift=True)
+        # level data: the tilt model agrees with the standard one within its 1σ
+        assert abs(f.params.mass - s.params.mass) < 2 * f.sigma["mass"]
+
+
+def test_sigma_stays_honest_with_several_rows_per_visit(plan16):
+    """Rows of one visit share its disturbance: 8 rows per visit must not shrink 1σ by √8."""
+    R = T_base_flange(meca500_r3(), np.radians(np.round(np.degrees(plan16.q), 4)))[:, :3, :3]
+    R = np.repeat(R, 8, axis=0)
+    z = []
+    for seed in range(100):
+        ds = synth_static(plan16.q, seed=seed, rows_per_pose=8, gain_error=0.0,
+                          orientation_error=0.0)  # per-visit 15 mN, 0.5 mN·m; noise 2 mN
+        f = G.fit_gravity(R, ds.wrench)
+        z.append((_theta(f.params) - _theta(TRUE)) / _sig(f))
+    std = np.asarray(z).std(axis=0)
+    assert np.all((std > 0.75) & (std < 1.3)), std
+    # a single-row-per-visit recording keeps the row-level estimate (visits are rows)
+    assert G._visits(np.arange(5)) is None
+    np.testing.assert_array_equal(G._visits(np.array([0, 0, 1, 1, 0])), [0, 0, 1, 1, 2])

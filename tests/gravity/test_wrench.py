@@ -125,3 +125,26 @@ def test_sensor_mount_from_profile():
     np.testing.assert_allclose(T[:3, 3], [0, 0, 0.012])
     np.testing.assert_allclose(T[:3, :3] @ [1, 0, 0], [0, 1, 0], atol=1e-15)
     np.testing.assert_allclose(T_flange_sensor_from_profile({}), np.eye(4))
+
+
+def test_params_from_profile_refuses_nonsense():
+    import pytest
+
+    from dentical.control.wrench import T_flange_sensor_from_profile
+    from dentical.errors import InputError
+
+    sec = {"mass_kg": 0.17, "com_mm": [1.8, -2.4, 46.0], "force_bias_N": [0.04, -0.03, 0.06],
+           "torque_bias_Nm": [0.002, -0.001, 0.0006]}
+    for bad, match in (
+        ({"mass_kg": -0.1}, "not positive"),
+        ({"mass_kg": "heavy"}, "mass_kg must be a number"),
+        ({"com_mm": [1, "x", 3]}, "com_mm must be a list of 3"),
+        ({"torque_bias_Nm": [0, 0, float("nan")]}, "torque_bias_Nm must be"),
+        ({"gravity_direction_base": [0, 0, 0]}, "zero vector"),
+    ):
+        with pytest.raises(InputError, match=match):
+            GravityParams.from_profile({**sec, **bad})
+    with pytest.raises(InputError, match="sensor_mount must be a list of 6"):
+        T_flange_sensor_from_profile({"sensor_mount": [0, 0, 12]})
+    p = GravityParams.from_profile({**sec, "gravity_direction_base": [0.0, 0.01, -1.0]})
+    np.testing.assert_allclose(np.linalg.norm(p.gravity_base), 9.80665)
