@@ -45,7 +45,9 @@ def load_tip(src: str, what: str, profile: dict | None, profile_path: str | None
                 raise InputError(f"{src}: no 'tcp' key: expected a `dentical tcp --json` result")
             tip = _three(doc["tcp"], f"{src}: tcp")
             cov = None
-            if "sigma_tcp" in doc and doc["sigma_tcp"] is not None:
+            if doc.get("cov_tcp") is not None:
+                cov = _covariance_mm2(doc["cov_tcp"], f"{src}: cov_tcp", "run `dentical tcp --json` again")
+            elif "sigma_tcp" in doc and doc["sigma_tcp"] is not None:
                 # the JSON has per-axis 1σ only; the profile keeps the full covariance
                 sig = _three(doc["sigma_tcp"], f"{src}: sigma_tcp")
                 if np.any(sig < 0):
@@ -67,24 +69,31 @@ def load_tip(src: str, what: str, profile: dict | None, profile_path: str | None
         tip = _three(entry["tcp_mm"], f"{profile_path}: [tcp.{src}] tcp_mm") * 1e-3
         cov = None
         if "cov_tcp_mm2" in entry:
-            try:
-                c = np.asarray(entry["cov_tcp_mm2"], dtype=float)
-            except (TypeError, ValueError):
-                c = np.full(1, np.nan)
-            if c.shape != (3, 3) or not np.all(np.isfinite(c)):
-                raise InputError(f"{profile_path}: [tcp.{src}] cov_tcp_mm2 must be a 3×3 list")
-            scale = max(float(np.abs(c).max()), 1e-300)
-            if not np.allclose(c, c.T, rtol=0, atol=1e-9 * scale) or (
-                np.linalg.eigvalsh(c)[0] < -1e-9 * scale
-            ):
-                raise InputError(
-                    f"{profile_path}: [tcp.{src}] cov_tcp_mm2 is not a covariance (symmetric, "
-                    f"no negative eigenvalue); run `dentical tcp --profile` again"
-                )
-            cov = 0.5 * (c + c.T) * 1e-6
+            cov = _covariance_mm2(entry["cov_tcp_mm2"], f"{profile_path}: [tcp.{src}] cov_tcp_mm2",
+                                  "run `dentical tcp --profile` again")
         return tip, cov, f"{profile_path}: tcp.{src}"
     hint = f" and no [tcp.{src}] in {profile_path}" if profile_path else ""
     raise InputError(f"{what} {src!r}: no such file, not x,y,z in mm{hint}")
+
+
+def _covariance_mm2(value, what: str, fix: str):
+    """A 3×3 tip covariance given in mm², checked, returned in m²."""
+    import numpy as np
+
+    from dentical.errors import InputError
+
+    try:
+        c = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        c = np.full(1, np.nan)
+    if c.shape != (3, 3) or not np.all(np.isfinite(c)):
+        raise InputError(f"{what} must be a 3×3 list")
+    scale = max(float(np.abs(c).max()), 1e-300)
+    if not np.allclose(c, c.T, rtol=0, atol=1e-9 * scale) or (
+        np.linalg.eigvalsh(c)[0] < -1e-9 * scale
+    ):
+        raise InputError(f"{what} is not a covariance (symmetric, no negative eigenvalue); {fix}")
+    return 0.5 * (c + c.T) * 1e-6
 
 
 def _three(v, what: str):

@@ -83,6 +83,7 @@ def tcp_json(res) -> dict:
         "max": res.max * 1e3,
         "residuals": res.residuals * 1e3,
         "sigma_tcp": res.sigma_tcp * 1e3,
+        "cov_tcp": res.cov_tcp * 1e6,  # mm²; lets `axis` propagate correlations too
         "condition": res.condition,
         "max_rotation_deg": float(np.degrees(res.max_rotation)),
         "outliers": [int(i) for i in res.outliers],

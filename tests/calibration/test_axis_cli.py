@@ -69,8 +69,19 @@ def test_tcp_json_inputs(tmp_path):
     a = json.loads(run("axis", "--long", lj, "--short", sj, "--json").stdout)
     b = json.loads(run("axis", "--long", LONG, "--short", SHORT, "--json").stdout)
     assert a["alpha"] == pytest.approx(b["alpha"], abs=1e-9)
-    # JSON keeps only per-axis σ: the 1σ angle is close, not identical
-    assert a["sigma_deg"] == pytest.approx(b["sigma_deg"], rel=0.3)
+    # the JSON carries the full covariance: the same 1σ as solving the CSVs directly
+    assert a["sigma_deg"] == pytest.approx(b["sigma_deg"], rel=1e-9)
+    # a JSON with per-axis σ only (older or hand-written) still works, approximately
+    for f in (lj, sj):
+        doc = json.loads(f.read_text())
+        del doc["cov_tcp"]
+        f.write_text(json.dumps(doc))
+    c = json.loads(run("axis", "--long", lj, "--short", sj, "--json").stdout)
+    assert c["sigma_deg"] == pytest.approx(b["sigma_deg"], rel=0.3)
+    doc["cov_tcp"] = [[1, 0, 0], [0, -1, 0], [0, 0, 1]]
+    sj.write_text(json.dumps(doc))
+    r = run("axis", "--long", lj, "--short", sj)
+    assert r.exit_code == 2 and "cov_tcp is not a covariance" in r.stderr
 
 
 def test_profile_round_trip(tmp_path):

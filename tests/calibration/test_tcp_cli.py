@@ -13,8 +13,9 @@ from dentical.cli import cli
 
 DATA = Path(__file__).resolve().parents[2] / "data" / "sample_poses"
 TRUTH = json.loads((DATA / "truth.json").read_text())
-KEYS = {"tcp", "pivot", "rms", "max", "residuals", "sigma_tcp", "condition", "max_rotation_deg",
-        "outliers", "n_poses", "settrf"}
+# the keys, plus cov_tcp (3×3, mm²) so that `axis` can propagate correlations
+KEYS = {"tcp", "pivot", "rms", "max", "residuals", "sigma_tcp", "cov_tcp", "condition",
+        "max_rotation_deg", "outliers", "n_poses", "settrf"}
 
 
 def run(*args, input=None):
