@@ -6,7 +6,7 @@ mkdir -p out
 rm -f out/dentibot.toml
 step() { printf '\n\033[1m== %s\033[0m\n' "$*"; }
 
-# --- section:kinematics ---
+# --- kinematics ---
 step "Forward kinematics: the flange at the zero pose (REFERENCE test vector: 190, 0, 308 mm; 0, 90, 0 deg)"
 dentical fk --joints 0,0,0,0,0,0
 step "The tool tip with a SetTrf, flange pointing down"
@@ -17,7 +17,7 @@ dentical jacobian --joints 0,0,0,0,0,0 --json | python3 -c 'import json,sys; d=j
 step "Cross-check: numpy vs sympy-generated code vs Pinocchio vs finite differences"
 dentical kinematics check --n 200
 
-# --- section:tcp ---
+# --- tcp ---
 step "TCP of the long (working) file from 12 touches; saved as [tcp.long], residual plot"
 dentical tcp data/sample_poses/tcp_long_12.csv --profile out/dentibot.toml --name long \
   --plot out/tcp_long_residuals.png -o out/tcp_long.json
@@ -37,7 +37,7 @@ dentical axis --tips data/sample_poses/tcp_short_12.csv:21 --tips data/sample_po
   --tips data/sample_poses/tcp_xlong_12.csv:31 --tip 25 --json \
   | python3 -c 'import json,sys; d=json.load(sys.stdin); print(d["settrf"], " 1σ %.2f deg" % d["sigma_deg"])'
 
-# --- section:gravity ---
+# --- gravity ---
 step "Plan 16 static poses for the gravity fit: tip (TRF from [axis]) in a box, no singularities"
 dentical gravity-plan -k 16 --profile out/dentibot.toml -o out/gravity_poses.csv
 step "Fit tool weight and sensor bias on the 16-pose sample; saved as [gravity], residual plot"
