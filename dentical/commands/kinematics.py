@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import click
 
 from dentical.commands._common import (
@@ -74,46 +76,70 @@ def fk(joints, joints_file, trf, profile_path, robot_model, as_json, output):
         res = forward_kinematics(robot, _joints(joints, robot), trf_v)
         for w in res.warnings:
             warn(w)
+        payload = {
+            "frame": res.frame,
+            "pose": _tidy_pose(res.pose, 9),  # 1e-9 mm and deg: round-off below this is noise
+            "matrix": _tidy_matrix(res.matrix),
+            "units": {"pose": "mm, deg (mobile XYZ)", "matrix_translation": "mm"},
+            "warnings": res.warnings,
+        }
         if as_json:
-            emit_json(
-                {
-                    "frame": res.frame,
-                    "pose": res.pose,
-                    "matrix": res.matrix,
-                    "units": {"pose": "mm, deg (mobile XYZ)", "matrix_translation": "mm"},
-                    "warnings": res.warnings,
-                },
-                output,
-            )
+            emit_json(payload, output)
             return
-        _render_pose(res, robot, output)
+        _render_pose(res, robot)
+        if output:  # the table goes to the terminal, the file gets what --json would print
+            emit_json(payload, output)
         return
 
     import numpy as np
 
     from dentical.io.csvio import read_table, write_csv
     from dentical.io.units import DEG
-    from dentical.kinematics.api import limit_warnings
+    from dentical.kinematics.api import MAX_ABS_JOINT_DEG, check_joint_magnitudes, limit_warnings
 
-    table = read_table(joints_file, require=("joints",))
-    q_deg = table.joints() / DEG
-    n_out = 0
-    for i in range(len(table)):
-        ws = limit_warnings(robot, q_deg[i] * DEG, table.where(i))
-        n_out += bool(ws)
-        if ws and n_out <= 5:
-            warn(ws[0])
-    if n_out > 5:
-        warn(f"{n_out} rows in all have joints outside the limits")
-    res = forward_kinematics(robot, q_deg, trf_v)
+    table = read_table(joints_file)
+    q = table.joints(robot.n)  # (N, n) rad
+    absurd = np.flatnonzero(~np.all(np.abs(q) <= MAX_ABS_JOINT_DEG * DEG, axis=1))
+    if len(absurd):
+        check_joint_magnitudes(q[absurd[0]], table.where(absurd[0]))  # raises, naming the line
+    outside = np.flatnonzero(~robot.within_limits(q))  # vectorised: 100 000 rows stay fast
+    for i in outside[:5]:
+        warn(limit_warnings(robot, q[i], table.where(i))[0])
+    if len(outside) > 5:
+        warn(f"{len(outside)} rows in all have joints outside the limits")
+    res = forward_kinematics(robot, q / DEG, trf_v)
     if as_json:
-        emit_json({"frame": res.frame, "poses": res.pose, "units": "mm, deg (mobile XYZ)"}, output)
+        emit_json({"frame": res.frame, "poses": _tidy_pose(res.pose, 9), "units": "mm, deg (mobile XYZ)"},
+                  output)
         return
     # rounding to 1 nm / 1 µdeg first avoids printing round-off as "-0.000000"
-    write_csv(output, POSE_HEADER, np.round(np.asarray(res.pose), 6) + 0.0, fmt="{:.6f}")
+    write_csv(output, POSE_HEADER, _tidy_pose(res.pose, 6), fmt="{:.6f}")
 
 
-def _render_pose(res, robot, output):
+def _tidy(a, decimals: int):
+    """``a`` rounded to ``decimals``, without negative zeros: round-off is not printed."""
+    import numpy as np
+
+    return np.round(np.asarray(a, dtype=float), decimals) + 0.0
+
+
+def _tidy_pose(pose, decimals: int):
+    """Poses (..., 6) in mm and deg, rounded; an angle rounded onto −180° is reported as +180°,
+    keeping the (−180°, 180°] range of :func:`~dentical.kinematics.rotations.euler_xyz_from_matrix`."""
+    p = _tidy(pose, decimals)
+    ang = p[..., 3:]
+    ang[ang == -180.0] = 180.0
+    return p
+
+
+def _tidy_matrix(m):
+    """A 4×4 transform (translation in mm) with rotation entries to 1e-15, translation to 1e-12 mm."""
+    m = _tidy(m, 15)
+    m[..., :3, 3] = _tidy(m[..., :3, 3], 12)
+    return m
+
+
+def _render_pose(res, robot):
     labels = ("x [mm]", "y [mm]", "z [mm]", "α [deg]", "β [deg]", "γ [deg]")
     rows = [(lab, fmt(float(v), 6)) for lab, v in zip(labels, res.pose)]
     c = console()
@@ -123,10 +149,6 @@ def _render_pose(res, robot, output):
     mrows = [[fmt(float(v), 6) for v in m[i]] for i in range(4)]
     c.print(make_table("Transform T_base_" + res.frame + " (translation in mm)",
                        ("col 1", "col 2", "col 3", "col 4"), mrows))
-    if output:
-        from dentical.commands._common import dumps_json, write_output
-
-        write_output(output, dumps_json({"frame": res.frame, "pose": res.pose, "matrix": m}))
 
 
 @click.command("jacobian")
@@ -163,27 +185,25 @@ def jacobian_cmd(joints, frame, trf, profile_path, robot_model, as_json, output)
         warnings.append(f"near a singularity ({names}): sigma_min = {sigma_min:.3g}")
     for w in warnings:
         warn(w)
+    rep = res.report
+    payload = {
+        "frame": frame,
+        "jacobian": res.jacobian,
+        "units": {"linear_rows": "mm/rad", "angular_rows": "rad/rad"},
+        "rows": ["vx", "vy", "vz", "wx", "wy", "wz"] if frame != "analytic"
+        else ["vx", "vy", "vz", "alpha_dot", "beta_dot", "gamma_dot"],
+        "sigma_min": sigma_min,
+        "singular_values": res.sigma,
+        "singularity": {  # distances are null for arms not shaped like the Meca500
+            "near": res.singularities,
+            "wrist_deg": rep.wrist_deg,
+            "elbow_deg": rep.elbow_deg,
+            "shoulder_mm": rep.shoulder_mm,
+        },
+        "warnings": warnings,
+    }
     if as_json:
-        rep = res.report
-        emit_json(
-            {
-                "frame": frame,
-                "jacobian": res.jacobian,
-                "units": {"linear_rows": "mm/rad", "angular_rows": "rad/rad"},
-                "rows": ["vx", "vy", "vz", "wx", "wy", "wz"] if frame != "analytic"
-                else ["vx", "vy", "vz", "alpha_dot", "beta_dot", "gamma_dot"],
-                "sigma_min": sigma_min,
-                "singular_values": res.sigma,
-                "singularity": {
-                    "near": res.singularities,
-                    "wrist_deg": rep.wrist_deg,
-                    "elbow_deg": rep.elbow_deg,
-                    "shoulder_mm": rep.shoulder_mm,
-                },
-                "warnings": warnings,
-            },
-            output,
-        )
+        emit_json(payload, output)
         return
     J = res.jacobian
     rows_lin = ("vx [mm/rad]", "vy [mm/rad]", "vz [mm/rad]")
@@ -195,15 +215,21 @@ def jacobian_cmd(joints, frame, trf, profile_path, robot_model, as_json, output)
     cols = ("",) + tuple(f"J{i + 1}" for i in range(J.shape[1]))
     c = console()
     c.print(make_table(f"Jacobian ({frame} frame) — {robot.name}", cols, rows))
-    rep = res.report
-    verdict = "[red]near " + ", ".join(res.singularities) + " singularity[/red]" if res.singularities \
-        else ("[yellow]ill-conditioned[/yellow]" if sigma_min < SIGMA_MIN_WARN else "[green]regular[/green]")
+    if res.singularities:
+        verdict = "[red]near " + ", ".join(res.singularities) + " singularity[/red]"
+    elif sigma_min < SIGMA_MIN_WARN:
+        verdict = "[yellow]ill-conditioned[/yellow]"
+    else:
+        verdict = "[green]regular[/green]"
+    if math.isnan(rep.wrist_deg):
+        where = ("singularities not named (needs a 6R arm with a spherical wrist and parallel "
+                 "axes 2, 3)")
+    else:
+        where = (f"wrist {rep.wrist_deg:.1f}°, elbow {rep.elbow_deg:.1f}°, shoulder "
+                 f"{rep.shoulder_mm:.1f} mm from singular")
     c.print(
-        f"σ_min = {sigma_min:.4g} (length-scaled by 0.1 m), manipulability = {float(res.sigma.prod()):.4g}; "
-        f"wrist {rep.wrist_deg:.1f}°, elbow {rep.elbow_deg:.1f}°, shoulder {rep.shoulder_mm:.1f} mm "
-        f"from singular: {verdict}"
+        f"σ_min = {sigma_min:.4g} (length-scaled by 0.1 m), manipulability = "
+        f"{float(res.sigma.prod()):.4g}; {where}: {verdict}"
     )
-    if output:
-        from dentical.commands._common import dumps_json, write_output
-
-        write_output(output, dumps_json({"frame": frame, "jacobian": J}))
+    if output:  # the table goes to the terminal, the file gets what --json would print
+        emit_json(payload, output)

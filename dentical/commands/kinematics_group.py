@@ -30,13 +30,9 @@ def _T_flange_tool(trf: str | None):
     """``--trf x,y,z,α,β,γ`` (mm, deg) → 4×4 in m, or None."""
     if trf is None:
         return None
-    import numpy as np
+    from dentical.kinematics.api import tool_transform_from_settrf
 
-    from dentical.io.units import DEG, MM
-    from dentical.kinematics.forward import T_flange_tool_from_trf
-
-    v = np.array(parse_floats(trf, 6, "--trf")) * np.array([MM] * 3 + [DEG] * 3)
-    return T_flange_tool_from_trf(v)
+    return tool_transform_from_settrf(parse_floats(trf, 6, "--trf"))
 
 
 def _plain(renderable, width: int = 160) -> str:
@@ -182,11 +178,12 @@ def symbolic_cmd(latex, fresh, robot_model, as_json, output):
     if latex:
         click.echo(text, nl=False)
         return
+    from rich.markup import escape
     from rich.text import Text
 
     con = console()
-    con.print(f"[bold]{robot.name}[/bold]: T06, Jg0, Jg6 — lengths in mm, q in rad "
-              f"({mod.ORIGIN})")
+    con.print(f"[bold]{escape(robot.name)}[/bold]: T06, Jg0, Jg6 — lengths in mm, q in rad "
+              f"({escape(mod.ORIGIN)})")
     current = None
     for name, i, j, e in sym.entries():
         if name != current:
@@ -224,24 +221,26 @@ def codegen_cmd(robot_model, check_only, as_json, output):
     with _err_console().status("deriving T06, Jg0, Jg6 with sympy …"):
         sym = S.derive_symbolic(robot)
         source = S.generate_source(sym)
+    if robot.source == "built-in" or (shipped.exists() and _shipped_hash(S, shipped) == key):
+        default_target = shipped  # the Meca500 R3 table, built in or loaded from an identical file
+    else:
+        default_target = S.cache_dir() / f"kinematics-{key}.py"
     if check_only:
-        same = shipped.exists() and shipped.read_text(encoding="utf-8") == source
-        res = {"robot": robot.name, "hash": key, "shipped": str(shipped), "identical": same,
+        # the module this robot would use: the shipped one, or its cache file
+        same = default_target.exists() and default_target.read_text(encoding="utf-8") == source
+        res = {"robot": robot.name, "hash": key, "module": str(default_target), "identical": same,
                "derivation_seconds": sym.seconds}
         if as_json:
             emit_json(res, output)
         else:
-            click.echo(f"{shipped}: {'identical to' if same else 'DIFFERS from'} a fresh "
+            click.echo(f"{default_target}: {'identical to' if same else 'DIFFERS from'} a fresh "
                        f"derivation ({sym.seconds:.1f} s)")
         if not same:
-            raise click.ClickException(f"{shipped} is stale: run 'dentical kinematics codegen'")
+            again = "" if robot_model is None else f" --robot-model {robot_model}"
+            raise click.ClickException(
+                f"{default_target} is stale or missing: run 'dentical kinematics codegen{again}'")
         return
-    if output:
-        target = Path(output)
-    elif robot.source == "built-in" or (shipped.exists() and _shipped_hash(S, shipped) == key):
-        target = shipped  # the Meca500 R3 table, built in or loaded from an identical file
-    else:
-        target = S.cache_dir() / f"kinematics-{key}.py"
+    target = Path(output) if output else default_target
     write_text_atomic(target, source)
     target.chmod(0o644)
     res = {"robot": robot.name, "hash": key, "path": str(target),
@@ -274,7 +273,8 @@ def _sci(v: float, digits: int = 1) -> str:
 @kinematics.command("check")
 @click.option("--n", "n", type=click.IntRange(1, 100_000), default=1000, show_default=True,
               help="Number of random configurations within the joint limits.")
-@click.option("--seed", type=int, default=0, show_default=True, help="Random seed.")
+@click.option("--seed", type=click.IntRange(min=0), default=0, show_default=True,
+              help="Random seed (a non-negative integer).")
 @robot_model_option
 @trf_option
 @json_option
@@ -328,7 +328,7 @@ def check_cmd(n, seed, robot_model, trf, as_json, output):
             else:
                 row.append(f"{_sci(tol.jacobian_methods, 0)} / FD {_sci(tol.jacobian_fd, 0)}")
             rows.append(row)
-        verdict = "PASS" if result.passed else "[red]FAIL[/red]"
+        verdict = "PASS" if result.passed else "FAIL"  # make_table escapes titles: no markup
         title = (f"{result.robot}: largest deviations at {result.n} configurations "
                  f"(seed {result.seed}) — {verdict} in {result.seconds:.2f} s")
         caption = (f"TRF {','.join(f'{v:g}' for v in result.trf_mm_deg)} (mm, deg). Max |difference| "
@@ -336,8 +336,9 @@ def check_cmd(n, seed, robot_model, trf, as_json, output):
                    f"rows rad/rad. tol: between methods / against FD (h = {tol.fd_step_rad:g} rad).")
         from rich import box
 
-        table = make_table(title, cols, rows, box=box.SIMPLE_HEAD, caption=caption,
-                           caption_justify="left")
+        # markup=True so that failing cells are red (every cell is a number, "–" or a label)
+        table = make_table(title, cols, rows, markup=True, box=box.SIMPLE_HEAD,
+                           caption=caption, caption_justify="left")
         for col in table.columns:
             col.no_wrap = True
         if output:

@@ -25,6 +25,8 @@ from dentical.io.units import DEFAULT_UNIT, UNIT_FACTORS
 
 POSE_COLUMNS = ("x", "y", "z", "alpha", "beta", "gamma")
 JOINT_COLUMNS = ("j1", "j2", "j3", "j4", "j5", "j6")
+#: joint columns of arms with more joints than the Meca500 (``--robot-model``)
+MAX_JOINTS = 12
 WRENCH_COLUMNS = ("fx", "fy", "fz", "tx", "ty", "tz")
 
 #: column groups a caller can ask for
@@ -38,7 +40,7 @@ GROUPS: dict[str, tuple[str, ...]] = {
 QUANTITY: dict[str, str] = {
     **{c: "length" for c in POSE_COLUMNS[:3]},
     **{c: "angle" for c in POSE_COLUMNS[3:]},
-    **{c: "angle" for c in JOINT_COLUMNS},
+    **{f"j{i}": "angle" for i in range(1, MAX_JOINTS + 1)},
     **{c: "force" for c in WRENCH_COLUMNS[:3]},
     **{c: "torque" for c in WRENCH_COLUMNS[3:]},
     "t": "time",
@@ -47,8 +49,8 @@ QUANTITY: dict[str, str] = {
 #: accepted spellings -> canonical column
 ALIASES: dict[str, str] = {
     **{c: c for c in QUANTITY},
-    **{f"q{i}": f"j{i}" for i in range(1, 7)},
-    **{f"theta{i}": f"j{i}" for i in range(1, 7)},
+    **{f"q{i}": f"j{i}" for i in range(1, MAX_JOINTS + 1)},
+    **{f"theta{i}": f"j{i}" for i in range(1, MAX_JOINTS + 1)},
     "mx": "tx", "my": "ty", "mz": "tz",
     "time": "t", "timestamp": "t",
 }
@@ -102,9 +104,15 @@ class Table:
         """(N, 6) poses ``[x, y, z, alpha, beta, gamma]`` in m and rad (mobile XYZ)."""
         return self.group("pose")
 
-    def joints(self) -> np.ndarray:
-        """(N, 6) joint angles in rad."""
-        return self.group("joints")
+    def joints(self, n: int = 6) -> np.ndarray:
+        """(N, n) joint angles ``j1..jn`` in rad (n = 6 for the Meca500)."""
+        if n == 6:
+            return self.group("joints")
+        missing = [f"j{i}" for i in range(1, n + 1) if f"j{i}" not in self.columns]
+        if missing:
+            raise InputError(f"{self.source}: missing column(s) {', '.join(missing)} "
+                             f"(an arm with {n} joints needs j1..j{n})")
+        return np.column_stack([self.columns[f"j{i}"] for i in range(1, n + 1)])
 
     def wrenches(self) -> np.ndarray:
         """(N, 6) wrenches ``[fx, fy, fz, tx, ty, tz]`` in N and N·m."""
@@ -139,7 +147,8 @@ def parse_header(name: str) -> tuple[str | None, str | None]:
     if key not in UNIT_FACTORS[quantity]:
         known = ", ".join(UNIT_FACTORS[quantity])
         raise InputError(
-            f"column {name.strip()!r}: unit {unit!r} is not a {quantity} unit (use one of {known})"
+            f"column {name.strip()!r}: unit {unit!r} is not {'an' if quantity[0] in 'aeiou' else 'a'} "
+            f"{quantity} unit (use one of {known})"
         )
     return canon, key
 

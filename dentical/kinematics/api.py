@@ -19,6 +19,25 @@ from dentical.kinematics.rotations import pose_from_transform
 
 #: |cos β| below which the analytic (Euler-rate) Jacobian is refused
 ANALYTIC_COS_BETA_MIN = 1e-6
+#: |β| (deg) beyond which it is computed with a warning: E⁻¹ grows as 1/cos β
+ANALYTIC_WARN_BETA_DEG = 85.0
+#: joint angles beyond this (deg, ≈ 280 turns) are refused as input mistakes (usually a unit
+#: slip) rather than computed; it sits far above every Meca500 limit, leaving room for J6's
+#: multi-turn range on firmware 9 (REFERENCE.md §3)
+MAX_ABS_JOINT_DEG = 1e5
+
+
+def check_joint_magnitudes(q: np.ndarray, where: str = "") -> None:
+    """Refuse implausible joint angles (q in rad, shape (..., n)) with a one-line InputError."""
+    q = np.asarray(q, dtype=float)
+    bad = np.argwhere(~(np.abs(q) <= MAX_ABS_JOINT_DEG * DEG))
+    if len(bad):
+        idx = tuple(bad[0])
+        prefix = f"{where}: " if where else ("" if q.ndim == 1 else f"row {idx[0] + 1}: ")
+        raise InputError(
+            f"{prefix}j{idx[-1] + 1} = {q[idx] / DEG:.6g} deg is not a plausible joint angle "
+            f"(|q| ≤ {MAX_ABS_JOINT_DEG:g} deg; joints are in degrees, or suffixed _rad)"
+        )
 
 
 def tool_transform_from_settrf(trf_mm_deg) -> np.ndarray | None:
@@ -64,6 +83,7 @@ def forward_kinematics(robot: SerialRobot, q_deg, trf_mm_deg=None) -> FKResult:
     q = np.asarray(q_deg, dtype=float) * DEG
     if q.shape[-1] != robot.n:
         raise InputError(f"expected {robot.n} joint values, got {q.shape[-1]}")
+    check_joint_magnitudes(q)
     T = T_base_tool(robot, q, tool_transform_from_settrf(trf_mm_deg))
     warnings: list[str] = []
     if q.ndim == 1:
@@ -107,15 +127,23 @@ def jacobian_at(robot: SerialRobot, q_deg, frame: str, trf_mm_deg=None) -> Jacob
     q = np.asarray(q_deg, dtype=float).reshape(-1) * DEG
     if q.shape[0] != robot.n:
         raise InputError(f"expected {robot.n} joint values, got {q.shape[0]}")
+    check_joint_magnitudes(q)
     T_ft = tool_transform_from_settrf(trf_mm_deg)
     T, J = fk_and_jacobian(robot, q, T_ft, frame)
     warnings = limit_warnings(robot, q)
     if frame == "analytic":
-        beta = np.arcsin(np.clip(T[0, 2], -1.0, 1.0))
-        if abs(np.cos(beta)) < ANALYTIC_COS_BETA_MIN:
+        # cos β = |first row of R without its last entry|, exact near ±90° where asin is not
+        cos_beta = float(np.hypot(T[0, 0], T[0, 1]))
+        beta_deg = float(np.degrees(np.arctan2(T[0, 2], cos_beta)))
+        if cos_beta < ANALYTIC_COS_BETA_MIN:
             raise InputError(
-                f"analytic Jacobian undefined at beta = {np.degrees(beta):+.1f} deg "
+                f"analytic Jacobian undefined at beta = {beta_deg:+.1f} deg "
                 "(mobile-XYZ Euler rates are singular at beta = ±90 deg); use --frame base or tool"
+            )
+        if abs(beta_deg) > ANALYTIC_WARN_BETA_DEG:
+            warnings.append(
+                f"beta = {beta_deg:+.3f} deg is near ±90 deg: the Euler-rate rows are amplified "
+                f"by 1/cos(beta) = {1 / cos_beta:.3g}; prefer --frame base or tool"
             )
     # singular values of a geometric Jacobian do not depend on the frame; use the base one
     J_geo = J if frame != "analytic" else fk_and_jacobian(robot, q, T_ft, "base")[1]

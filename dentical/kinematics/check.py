@@ -28,7 +28,7 @@ from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
-from dentical.io.units import DEG, MM
+from dentical.io.units import MM, pose_mecademic_from_si, pose_si_from_mecademic
 from dentical.kinematics.forward import T_base_tool, T_flange_tool_from_trf
 from dentical.kinematics.jacobian import fk_and_jacobian
 from dentical.kinematics.robot import SerialRobot
@@ -241,10 +241,10 @@ def check_kinematics(
     if T_flange_tool is None:
         trf = list(TEST_TRF_MM_DEG)
         notes.append("no --trf given: tool rows use the test TRF " + ",".join(f"{v:g}" for v in trf))
-        T_flange_tool = T_flange_tool_from_trf(np.array(trf) * np.array([MM] * 3 + [DEG] * 3))
+        T_flange_tool = T_flange_tool_from_trf(pose_si_from_mecademic(trf))
     else:
         p = pose_from_transform(np.asarray(T_flange_tool, dtype=float))
-        trf = list(p[:3] / MM) + list(p[3:] / DEG)
+        trf = list(pose_mecademic_from_si(p))
     T_ft = np.asarray(T_flange_tool, dtype=float)
     methods = tuple(methods)
     if "symbolic" in methods and robot.dh is None:

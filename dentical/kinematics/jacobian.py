@@ -223,17 +223,45 @@ def singularity_distances(Rs: np.ndarray, ps: np.ndarray) -> tuple[np.ndarray, n
     return wrist, elbow, shoulder
 
 
+def has_meca500_structure(robot: SerialRobot, tol: float = 1e-9) -> bool:
+    """True if the wrist, elbow and shoulder measures of :func:`singularity_distances` apply.
+
+    That needs a 6R arm like the Meca500: joint axes 4, 5 and 6 pass through the origin of
+    joint frame 4 (a spherical wrist), and axes 2 and 3 are parallel with the origins of
+    frames 2 and 3 and the wrist centre in one plane normal to them (so that the elbow angle
+    reaches 0 when the arm is stretched). Tested on a few fixed
+    configurations, since these are properties of the geometry, not of q (``tol`` in m).
+    """
+    if robot.n != 6:
+        return False
+    q = robot.random_configurations(3, np.random.default_rng(0))
+    R, p = joint_frames(robot, q)
+    z = R[..., 2]  # (3, 6, 3) joint axes
+    wc = p[:, 3]
+
+    def off_axis(i):  # distance of the wrist centre from joint axis i + 1 (m)
+        return np.linalg.norm(np.cross(z[:, i], wc - p[:, i]), axis=-1)
+
+    parallel_23 = np.linalg.norm(np.cross(z[:, 1], z[:, 2]), axis=-1)
+    along_2 = np.abs(np.sum((p[:, 2] - p[:, 1]) * z[:, 1], axis=-1))
+    along_3 = np.abs(np.sum((wc - p[:, 2]) * z[:, 1], axis=-1))
+    return bool(np.all(off_axis(4) < tol) and np.all(off_axis(5) < tol)
+                and np.all(parallel_23 < 1e-12) and np.all(along_2 < tol)
+                and np.all(along_3 < tol))
+
+
 def singularity_report(robot: SerialRobot, q: np.ndarray) -> SingularityReport:
     """Singularity distances for one configuration of a 6R arm with a spherical wrist.
 
     The wrist centre is taken as the origin of joint frame 4 (on axes 4, 5 and 6 of the
-    Meca500). For arms without that structure only ``sigma_min`` is meaningful.
+    Meca500). For arms without that structure (:func:`has_meca500_structure`) the three
+    distances are NaN and only ``sigma_min`` and ``manipulability`` are given.
     """
     q = np.asarray(q, dtype=float).reshape(robot.n)
     Rs, ps = joint_frames(robot, q)
     _, J = fk_and_jacobian(robot, q)
     sv = singular_values(J)
-    if robot.n != 6:
+    if not has_meca500_structure(robot):
         nan = float("nan")
         return SingularityReport(nan, nan, nan, float(sv[-1]), float(np.prod(sv)))
     wrist, elbow, shoulder = singularity_distances(Rs, ps)

@@ -353,7 +353,10 @@ def urdf_from_robot(robot: SerialRobot) -> str:
         x = [float(v) for v in T[:3, 3]]
         return f'<origin xyz="{x[0]!r} {x[1]!r} {x[2]!r}" rpy="{r!r} {p!r} {y!r}"/>'
 
-    lines = ['<?xml version="1.0"?>', f'<robot name="{robot.name}">', '  <link name="base"/>']
+    from xml.sax.saxutils import quoteattr
+
+    lines = ['<?xml version="1.0"?>', f"<robot name={quoteattr(robot.name)}>",
+             '  <link name="base"/>']
     for i in range(robot.n):
         c, s = math.cos(robot.offsets[i]), math.sin(robot.offsets[i])
         Rz = np.array([[c, -s, 0, 0], [s, c, 0, 0], [0, 0, 1, 0], [0, 0, 0, 1.0]])

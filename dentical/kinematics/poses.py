@@ -16,13 +16,13 @@ def T_base_flange_from_table(table: Table, robot: SerialRobot | None = None) -> 
 
     Pose columns (``x..gamma``) are used as they are: they must have been recorded with the
     TRF and WRF at zero. Otherwise joint columns (``j1..j6``) go through the robot's FK
-    (the Meca500 R3 unless ``robot`` is given).
+    (the Meca500 R3 unless ``robot`` is given; ``j1..jn`` for an arm with n joints).
     """
     if table.has("pose"):
         return transform_from_pose(table.poses())
-    if table.has("joints"):
-        robot = robot or meca500_r3()
-        q = table.joints()
+    robot = robot or meca500_r3()
+    if all(f"j{i}" in table.columns for i in range(1, robot.n + 1)):
+        q = table.joints(robot.n)
         for i in range(len(q)):
             bad = robot.limit_violations(q[i])
             if bad:
@@ -32,4 +32,6 @@ def T_base_flange_from_table(table: Table, robot: SerialRobot | None = None) -> 
                     f"{robot.name} limits [{np.degrees(lo):.0f}, {np.degrees(hi):.0f}] deg"
                 )
         return T_base_flange(robot, q)
-    raise InputError(f"{table.source}: needs pose columns x,y,z,alpha,beta,gamma or joints j1..j6")
+    raise InputError(
+        f"{table.source}: needs pose columns x,y,z,alpha,beta,gamma or joints j1..j{robot.n}"
+    )

@@ -42,14 +42,26 @@ SHIPPED = {"meca500_r3": GENERATED_DIR / "meca500_r3.py"}
 # --- the DH table, exactly --------------------------------------------------------------------
 
 
+def _snap(v: float) -> float:
+    """``v`` rounded to 9 decimals if that only removes unit-conversion noise, else ``v``.
+
+    ``-90°`` comes back from radians as ``-89.99999999999999``: snapping it keeps the printed
+    entries exact (``-90``). A value that is not round (``alpha_rad = 0.5`` is
+    28.64788975654116°) is kept to the last bit: rounding it to 1e-9 would move the symbolic
+    arm away from the numeric one by more than the check's 1e-9 mm tolerance.
+    """
+    r = round(v, 9)
+    return (r if abs(r - v) <= 1e-14 * max(1.0, abs(v)) else v) + 0.0
+
+
 def dh_table_mm_deg(robot: SerialRobot) -> list[list[float]]:
-    """The DH rows ``[α_{i-1} deg, a_{i-1} mm, d_i mm, offset_i deg]``, rounded to 1e-9."""
+    """The DH rows ``[α_{i-1} deg, a_{i-1} mm, d_i mm, offset_i deg]`` (see :func:`_snap`)."""
     if robot.dh is None:
         raise InputError(
             f"{robot.source}: the symbolic derivation needs a DH table (.toml), not a URDF"
         )
     scale = np.array([DEG, MM, MM, DEG])
-    return [[round(float(v), 9) + 0.0 for v in row] for row in np.asarray(robot.dh) / scale]
+    return [[_snap(float(v)) for v in row] for row in np.asarray(robot.dh) / scale]
 
 
 def dh_hash(robot: SerialRobot) -> str:
@@ -98,10 +110,13 @@ class SymbolicKinematics:
 
 
 def _exact(value: float, angle: bool):
-    """An exact sympy number: degrees → a rational multiple of π, mm → a rational."""
+    """An exact sympy number: degrees → a rational multiple of π, mm → a rational.
+
+    ``value`` comes from :func:`dh_table_mm_deg`; its shortest repr is the decimal taken.
+    """
     import sympy as sp
 
-    r = sp.Rational(repr(round(value, 9)))
+    r = sp.Rational(repr(value))
     return r * sp.pi / 180 if angle else r
 
 

@@ -186,3 +186,74 @@ def test_file_system_errors_are_one_line(run, tmp_path):
             input="j1,j2,j3,j4,j5,j6\n0,0,0,0,0,0\n")
     assert r.exit_code == 2 and "does not exist" in r.stderr
     assert "Traceback" not in r.output
+
+
+def test_fk_json_has_no_round_off_noise(run):
+    """The REFERENCE.md test vector comes out exactly, as the README shows it."""
+    data = json.loads(run("fk", "--joints", "0,0,0,0,0,0", "--json").stdout)
+    assert data["pose"] == [190.0, 0.0, 308.0, 0.0, 90.0, 0.0]
+    assert data["matrix"][:3] == [[0.0, 0.0, 1.0, 190.0], [0.0, 1.0, 0.0, 0.0],
+                                  [-1.0, 0.0, 0.0, 308.0]]
+
+
+def test_human_output_with_o_writes_the_json(run, tmp_path):
+    for cmd in (("fk", "--joints", "10,-20,30,0,45,0"),
+                ("jacobian", "--joints", "10,-20,30,0,45,0")):
+        out = tmp_path / f"{cmd[0]}.json"
+        r = run(*cmd, "-o", str(out))
+        assert r.exit_code == 0 and "[mm" in r.stdout  # the table still goes to the terminal
+        assert json.loads(out.read_text()) == json.loads(run(*cmd, "--json").stdout)
+
+
+@pytest.mark.parametrize("args", [("fk", "--joints", "1e300,0,0,0,0,0"),
+                                  ("jacobian", "--joints", "0,0,0,0,0,2e5")])
+def test_absurd_joint_angles_are_refused(run, args):
+    r = run(*args)
+    assert r.exit_code == 2 and "is not a plausible joint angle" in r.stderr
+    assert r.stderr.count("\n") == 1
+
+
+def test_batch_absurd_row_is_named(run, tmp_path):
+    src = tmp_path / "j.csv"
+    src.write_text("j1,j2,j3,j4,j5,j6\n0,0,0,0,0,0\n0,0,0,0,1e9,0\n")
+    r = run("fk", "--joints-file", str(src))
+    assert r.exit_code == 2 and f"{src}: line 3: j5 = 1e+09 deg" in r.stderr
+
+
+def test_analytic_near_gimbal_lock_warns(run):
+    r = run("jacobian", "--joints", "0,0,0,0,2,0", "--frame", "analytic", "--json")
+    assert r.exit_code == 0
+    assert "beta = +88.000 deg is near ±90 deg" in r.stderr
+
+
+PLANAR_2R = """name = "planar 2R"
+[[joint]]
+alpha_deg = 0
+a_mm = 0
+d_mm = 0
+[[joint]]
+alpha_deg = 0
+a_mm = 300
+d_mm = 0
+"""
+
+
+def test_other_arm_batch_fk_and_jacobian(run, tmp_path):
+    """A 2R arm from a DH file: batch FK reads j1,j2; singularities are not named."""
+    model = tmp_path / "2r.toml"
+    model.write_text(PLANAR_2R)
+    src = tmp_path / "j.csv"
+    src.write_text("j1,j2_rad\n90,0\n0,1.5707963267948966\n")
+    r = run("fk", "--joints-file", str(src), "--robot-model", str(model))
+    assert r.exit_code == 0, r.output
+    got = np.array([[float(v) for v in ln.split(",")] for ln in r.stdout.splitlines()[1:]])
+    # the flange is at the second joint, 300 mm along the first link
+    np.testing.assert_allclose(got, [[0, 300, 0, 0, 0, 90], [300, 0, 0, 0, 0, 90]], atol=1e-6)
+    src.write_text("j1\n90\n")
+    r = run("fk", "--joints-file", str(src), "--robot-model", str(model))
+    assert r.exit_code == 2 and "missing column(s) j2" in r.stderr
+    r = run("jacobian", "--joints", "10,20", "--robot-model", str(model))
+    assert r.exit_code == 0 and "spherical wrist" in r.stdout
+    data = json.loads(run("jacobian", "--joints", "10,20", "--robot-model", str(model),
+                          "--json").stdout)
+    assert data["singularity"]["wrist_deg"] is None and np.array(data["jacobian"]).shape == (6, 2)

@@ -62,6 +62,16 @@ def test_wrench_and_joints_in_one_file(tmp_path):
     assert t.where(0).endswith("line 4")
 
 
+def test_more_than_six_joints(tmp_path):
+    """Arms from --robot-model may have up to 12 joints: j7.. are read, and asked for by n."""
+    t = read_table(write(tmp_path, "j1,j2,j3,j4,j5,j6,j7_rad,q8\n1,2,3,4,5,6,0.5,90\n"))
+    np.testing.assert_allclose(t.joints(8)[0], np.r_[np.radians([1, 2, 3, 4, 5, 6]), 0.5, np.pi / 2])
+    np.testing.assert_allclose(t.joints()[0], np.radians([1, 2, 3, 4, 5, 6]))
+    with pytest.raises(InputError, match="missing column\\(s\\) j9 .*needs j1..j9"):
+        t.joints(9)
+    np.testing.assert_allclose(t.joints(2)[0], np.radians([1, 2]))
+
+
 def test_semicolon_delimiter(tmp_path):
     t = read_table(write(tmp_path, "j1;j2;j3;j4;j5;j6\n1;2;3;4;5;6\n"))
     np.testing.assert_allclose(t.joints()[0], np.radians([1, 2, 3, 4, 5, 6]))
@@ -81,6 +91,7 @@ def test_semicolon_delimiter(tmp_path):
             "column 1: column 'x_deg': unit 'deg' is not a length unit",
         ),
         ("x,x_m,y,z,alpha,beta,gamma\n1,2,3,4,5,6,7\n", "column 'x' appears twice"),
+        ("x,y,z,alpha_mm,beta,gamma\n1,2,3,4,5,6\n", "unit 'mm' is not an angle unit"),
         ("a,b,c\n1,2,3\n", "no known columns"),
     ],
 )

@@ -152,3 +152,22 @@ def test_given_trf_reported(result):
     np.testing.assert_allclose(res.trf_mm_deg, [0, 0, 100, 0, 0, 0], atol=1e-12)
     assert not res.notes
     assert math.isclose(result.trf_mm_deg[2], 120.0)  # the default test tool
+
+
+def test_general_serial_arm_passes_against_finite_differences():
+    """Dense fixed transforms (any axes, a flange offset): the non-DH path of the numpy code
+    against Pinocchio and central differences, as a URDF arm would be checked."""
+    from dentical.kinematics.robot import SerialRobot
+    from dentical.kinematics.rotations import transform_from_pose
+
+    rng = np.random.default_rng(8)
+    n = 5
+    poses = np.c_[rng.uniform(-0.2, 0.2, (n, 3)), rng.uniform(-np.pi, np.pi, (n, 3))]
+    inf = np.full(n, np.inf)
+    robot = SerialRobot("random 5R", transform_from_pose(poses), np.zeros(n), -inf, inf, inf,
+                        T_last_flange=transform_from_pose([0.03, -0.02, 0.1, 0.4, -0.3, 1.0]),
+                        source="test.urdf")
+    res = C.check_kinematics(robot, n=200, seed=3, methods=("numpy", "pinocchio"))
+    assert res.passed, [r for r in res.failures()]
+    fd = [r for r in res.rows if r.b == "finite differences"]
+    assert fd and all(r.max_deviation > 1e-11 for r in fd)  # real differences, not a copy

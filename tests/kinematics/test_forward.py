@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 from hypothesis import given
 from hypothesis import strategies as st
+from scipy.spatial.transform import Rotation
 
 from dentical.kinematics.forward import T_base_flange, T_base_tool, joint_frames
 from dentical.kinematics.robot import MECA500_DH_MM_DEG, SerialRobot, meca500_r3
@@ -45,8 +46,55 @@ def test_zero_pose_test_vector():
 def test_q5_90_points_flange_z_down():
     T = T_base_flange(ROBOT, np.radians([0, 0, 0, 0, 90, 0]))
     np.testing.assert_allclose(T[:3, 2], [0, 0, -1], atol=1e-15)
-    # wrist centre at (120+38?, 0, 308): flange 70 mm below the wrist centre
+    # the wrist centre stays at (120, 0, 308) mm; the flange is 70 mm below it
     np.testing.assert_allclose(T[:3, 3], [0.120, 0, 0.308 - 0.070], atol=1e-15)
+
+
+def _rx(t):
+    return Rotation.from_euler("x", t).as_matrix()  # scipy: independent of dentical's rotations
+
+
+def _ry(t):
+    return Rotation.from_euler("y", t).as_matrix()
+
+
+def _rz(t):
+    return Rotation.from_euler("z", t).as_matrix()
+
+
+def meca500_geometric_fk(q):
+    """The Meca500 from its drawing, without any DH table (mm, rad).
+
+    At q = 0 the arm stands up: shoulder (J2) 135 mm above the base, upper arm 135 mm up,
+    forearm 38 mm up and 120 mm forward to the wrist centre, flange 70 mm further along +x.
+    J1 turns about base z, J2 and J3 about y, J4 and J6 about the forearm (x at q = 0), J5
+    about y. So R = Rz(q1)·Ry(q2 + q3)·Rx(q4)·Ry(q5)·Rx(q6)·R0 with R0 = Ry(90°) (REFERENCE.md
+    §3: (α, β, γ) = (0, 90, 0)° at q = 0), and the flange is 70 mm along its own z from the
+    wrist centre.
+    """
+    q1, q2, q3, q4, q5, q6 = q
+    elbow = np.array([0, 0, 135.0]) + _ry(q2) @ [0, 0, 135.0]
+    wc = elbow + _ry(q2 + q3) @ [120.0, 0, 38.0]
+    R = _rz(q1) @ _ry(q2 + q3) @ _rx(q4) @ _ry(q5) @ _rx(q6) @ _ry(np.pi / 2)
+    p = _rz(q1) @ wc + 70.0 * R[:, 2]
+    return R, p
+
+
+@given(joints)
+def test_matches_geometric_closed_form(q):
+    """FK against the drawing: generalises the REFERENCE.md test vectors to every q."""
+    R, p_mm = meca500_geometric_fk(q)
+    T = T_base_flange(ROBOT, q)
+    np.testing.assert_allclose(T[:3, 3], p_mm * 1e-3, atol=1e-15)
+    np.testing.assert_allclose(T[:3, :3], R, atol=1e-15)
+
+
+def test_geometric_closed_form_reproduces_test_vectors():
+    R, p = meca500_geometric_fk(np.zeros(6))
+    np.testing.assert_allclose(p, [190, 0, 308], atol=1e-12)
+    np.testing.assert_allclose(np.degrees(euler_xyz_from_matrix(R)), [0, 90, 0], atol=1e-12)
+    R, _ = meca500_geometric_fk(np.radians([0, 0, 0, 0, 90, 0]))
+    np.testing.assert_allclose(R[:, 2], [0, 0, -1], atol=1e-15)
 
 
 @given(joints)

@@ -126,3 +126,21 @@ def test_regular_configuration_has_no_names():
     rep = singularity_report(ROBOT, np.radians([10, 20, 30, 40, 50, 60]))
     assert rep.near() == []
     assert rep.sigma_min > 0.1
+
+
+def test_singularity_names_need_the_meca500_structure():
+    """A 6R arm whose wrist axes do not meet gets no wrist/elbow/shoulder names, only σ."""
+    from dentical.kinematics.jacobian import has_meca500_structure
+    from dentical.kinematics.robot import MECA500_DH_MM_DEG, SerialRobot
+
+    rows = np.array(MECA500_DH_MM_DEG, dtype=float)
+    rows[4, 2] = 15.0  # d5 = 15 mm: axis 5 no longer passes through the wrist centre
+    odd = SerialRobot.from_dh("offset wrist", rows * [np.pi / 180, 1e-3, 1e-3, np.pi / 180])
+    assert has_meca500_structure(ROBOT) and not has_meca500_structure(odd)
+    rows_elbow = np.array(MECA500_DH_MM_DEG, dtype=float)
+    rows_elbow[2, 2] = 20.0  # d3 = 20 mm: the forearm is offset along the elbow axis
+    shifted = SerialRobot.from_dh("offset elbow", rows_elbow * [np.pi / 180, 1e-3, 1e-3, np.pi / 180])
+    assert not has_meca500_structure(shifted)
+    rep = singularity_report(odd, np.radians([10, 20, 30, 40, 0, 60]))
+    assert np.isnan(rep.wrist_deg) and rep.near() == []
+    assert rep.sigma_min > 0

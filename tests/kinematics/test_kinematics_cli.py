@@ -53,6 +53,8 @@ def test_check_failure_exits_1_with_one_line(runner, monkeypatch):
     assert len(err) == 1 and "kinematics check failed" in err[0] and "numpy vs" in err[0]
     assert "Traceback" not in r.output
     assert "FAIL" in r.stdout
+    # failing cells are marked (rendered red), not printed as literal markup
+    assert "✗" in r.stdout and "[red]" not in r.stdout and "[/red]" not in r.stdout
 
 
 def test_check_output_file(runner, tmp_path):
@@ -70,6 +72,7 @@ def test_check_output_file(runner, tmp_path):
         (["--trf", "1,2,3"], "--trf: expected 6"),
         (["--robot-model", "nope.toml"], "nope.toml: no such robot model file"),
         (["--n", "0"], "--n"),
+        (["--seed", "-1"], "--seed"),
         (["-o", "/nonexistent/dir/x.json"], "does not exist"),
     ],
 )
@@ -149,3 +152,13 @@ def test_codegen_small_robot(runner, tmp_path, monkeypatch):
     r = run(runner, "kinematics", "codegen", "--robot-model", str(p), "--json")
     res = json.loads(r.stdout)
     assert Path(res["path"]).parent == tmp_path / "cache" / "dentical"
+
+
+def test_symbolic_robot_name_is_not_markup(runner, tmp_path, monkeypatch):
+    """A robot called "arm [red] [/x]" is printed as is, not parsed as rich markup."""
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "cache"))
+    p = tmp_path / "r.toml"
+    p.write_text('name = "arm [red] [/x]"\n[[joint]]\nalpha_deg=0\na_mm=0\nd_mm=50\n'
+                 "[[joint]]\nalpha_deg=0\na_mm=300\nd_mm=0\n")
+    r = run(runner, "kinematics", "symbolic", "--robot-model", str(p))
+    assert r.exit_code == 0 and "arm [red] [/x]: T06" in r.stdout

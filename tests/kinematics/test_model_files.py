@@ -273,3 +273,11 @@ def test_urdf_fixed_side_branch_is_ignored(tmp_path):
 def test_urdf_not_xml(tmp_path):
     with pytest.raises(InputError, match="not valid XML"):
         robot_from_urdf(write(tmp_path, "bad.urdf", "<robot"))
+
+
+def test_urdf_export_escapes_the_name(tmp_path):
+    import dataclasses
+
+    robot = dataclasses.replace(meca500_r3(), name='arm "A" & <B>')
+    path = write(tmp_path, "q.urdf", urdf_from_robot(robot))
+    assert robot_from_urdf(path).name == 'arm "A" & <B>'

@@ -219,3 +219,28 @@ def test_legible_appendix_entries_agree(shipped, key):
     f = sp.lambdify(shipped.q, diff, "numpy")
     for q in np.random.default_rng(7).uniform(-3, 3, size=(5, 6)):
         assert abs(f(*q)) < 1e-12
+
+
+def test_non_round_table_is_kept_exact(cache):
+    """A twist given in rad (0.5 rad = 28.6478897565…°) and a length with 12 decimals must not
+    be rounded: a 1e-9 deg rounding moves the symbolic arm by ~1e-9 mm, the check's tolerance."""
+    rows = [(0.0, 0.0, 0.1, 0.0), (0.5, 0.250123456789123, 0.0333333333333333, 0.3)]
+    robot = SerialRobot.from_dh("odd 2R", rows, source="test")
+    table = S.dh_table_mm_deg(robot)
+    assert table[1][0] == pytest.approx(math.degrees(0.5), abs=1e-13)
+    assert table[1][0] != round(table[1][0], 9)
+    q = np.random.default_rng(3).uniform(-3, 3, size=(50, 2))
+    T, J0, J6 = S.generated_module(robot).fk_jacobians(q)
+    Tn, J0n = fk_and_jacobian(robot, q, frame="base")
+    _, J6n = fk_and_jacobian(robot, q, frame="flange")
+    np.testing.assert_allclose(T, Tn, atol=1e-15)
+    np.testing.assert_allclose(J0, J0n, atol=1e-15)
+    np.testing.assert_allclose(J6, J6n, atol=1e-15)
+
+
+def test_conversion_noise_is_snapped():
+    """−90° stored in rad comes back as −89.99999999999999: printed as the exact −90."""
+    assert S._snap(-89.99999999999999) == -90.0
+    assert S._snap(135.00000000000003) == 135.0
+    assert S._snap(-0.0) == 0.0 and str(S._snap(-0.0)) == "0.0"
+    assert S._snap(28.64788975654116) == 28.64788975654116
