@@ -166,8 +166,21 @@ def render_plot(res, path: str, title: str) -> None:
     write_bytes_atomic(path, buf.getvalue())
 
 
-def render_human(res, source: str) -> None:
-    """Rich tables: the answer, its quality and the line to paste."""
+def _outlier_rows(outliers, lines) -> str:
+    """"rows 0, 4 (lines 5, 9)": 0-based data rows, as in --json, and the lines of the file."""
+    if len(outliers) == 0:
+        return "none"
+    rows = ", ".join(str(int(i)) for i in outliers)
+    if lines is None:
+        return f"rows {rows}"
+    return f"rows {rows} (lines {', '.join(str(int(lines[i])) for i in outliers)})"
+
+
+def render_human(res, source: str, lines=None) -> None:
+    """Rich tables: the answer, its quality and the line to paste.
+
+    ``lines`` (N,) are the file line numbers of the data rows, to name the outliers by.
+    """
     import numpy as np
     from rich.markup import escape
 
@@ -196,7 +209,7 @@ def render_human(res, source: str) -> None:
         ("condition (worst/best 1σ)", f"{res.condition:.2f}"),
         ("largest rotation between poses", f"{np.degrees(res.max_rotation):.1f}°"),
         ("outliers " + ("rejected" if res.robust else "flagged (kept)"),
-         ", ".join(str(int(i)) for i in res.outliers) or "none"),
+         _outlier_rows(res.outliers, lines)),
     ]
     con.print(make_table("quality", ["figure", "value"], q))
     con.print(f"verdict: {res.verdict()}", markup=False)
@@ -259,7 +272,7 @@ def tcp(poses, robust, force, threshold_mm, profile, name, plot, robot_model, as
         if not output:
             emit_json(doc)
         return
-    render_human(res, table.source)
+    render_human(res, table.source, table.lines)
     for label, path in (("result", output), ("profile", profile), ("plot", plot)):
         if path:
             console().print(f"wrote {label}: {path}", markup=False)

@@ -219,3 +219,17 @@ def test_bad_options(tmp_path):
     out = tmp_path / "r.json"
     msg = one_line_error(run("tcp", DATA / "tcp_long_12.csv", "--profile", bad, "-o", out))
     assert "not a valid TOML" in msg and not out.exists()
+
+
+def test_human_output_names_outliers_by_row_and_line():
+    from dentical.io.csvio import read_table
+
+    path = DATA / "tcp_outliers_12.csv"
+    rows = json.loads(run("tcp", path, "--robust", "--json").stdout)["outliers"]
+    assert rows, "the sample outlier set must have outliers"
+    lines = read_table(path).lines[rows]
+    r = run("tcp", path, "--robust")
+    assert r.exit_code == 0
+    expected = (f"rows {', '.join(map(str, rows))} "
+                f"(lines {', '.join(str(int(v)) for v in lines)})")
+    assert expected in r.stdout
