@@ -148,7 +148,7 @@ def jacobian_at(robot: SerialRobot, q_deg, frame: str, trf_mm_deg=None) -> Jacob
     # singular values of a geometric Jacobian do not depend on the frame; use the base one
     J_geo = J if frame != "analytic" else fk_and_jacobian(robot, q, T_ft, "base")[1]
     sigma = singular_values(J_geo)
-    report = singularity_report(robot, q)
+    report = singularity_report(robot, q, sigma)  # one SVD, at the same point as J
     Jout = J.copy()
     Jout[:3] /= MM
     return JacobianResult(

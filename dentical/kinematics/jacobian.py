@@ -250,8 +250,14 @@ def has_meca500_structure(robot: SerialRobot, tol: float = 1e-9) -> bool:
                 and np.all(along_3 < tol))
 
 
-def singularity_report(robot: SerialRobot, q: np.ndarray) -> SingularityReport:
+def singularity_report(
+    robot: SerialRobot, q: np.ndarray, sigma: np.ndarray | None = None
+) -> SingularityReport:
     """Singularity distances for one configuration of a 6R arm with a spherical wrist.
+
+    ``sigma`` are the caller's singular values (:func:`singular_values`) of a geometric
+    Jacobian at this configuration, when it has them already; otherwise they are computed for
+    the flange.
 
     The wrist centre is taken as the origin of joint frame 4 (on axes 4, 5 and 6 of the
     Meca500). For arms without that structure (:func:`has_meca500_structure`) the three
@@ -259,8 +265,7 @@ def singularity_report(robot: SerialRobot, q: np.ndarray) -> SingularityReport:
     """
     q = np.asarray(q, dtype=float).reshape(robot.n)
     Rs, ps = joint_frames(robot, q)
-    _, J = fk_and_jacobian(robot, q)
-    sv = singular_values(J)
+    sv = singular_values(fk_and_jacobian(robot, q)[1]) if sigma is None else np.asarray(sigma)
     if not has_meca500_structure(robot):
         nan = float("nan")
         return SingularityReport(nan, nan, nan, float(sv[-1]), float(np.prod(sv)))
