@@ -1,16 +1,23 @@
-"""Gravity identification and the per-tick wrench compensation."""
+"""Gravity identification and the per-tick wrench compensation.
+
+Floors: one ``numpy.linalg.lstsq`` of the fit's size (6N × 10) for the fit; one numpy
+``R.T @ g`` (3 × 3 by 3) for a tick, the same on N samples for the batch; a bare Python start
+importing numpy and click for the whole command.
+"""
 
 from __future__ import annotations
 
 from pathlib import Path
 
 import numpy as np
-from _util import median_command_seconds, median_seconds, row
+from _util import failed_row, median_command_pair, median_pair, python_floor, row
 
 SAMPLE = Path(__file__).resolve().parents[1] / "data" / "sample_gravity" / "static.csv"
 
 
 def run() -> list[dict]:
+    import subprocess
+
     from scipy.spatial.transform import Rotation
 
     from dentical.calibration.gravity import fit_gravity
@@ -28,7 +35,11 @@ def run() -> list[dict]:
     N = 100_000
     R = Rotation.random(N, random_state=1).as_matrix()
     W = gravity_wrench(R, p) + rng.normal(0, 0.002, (N, 6)) * [1, 1, 1, 0.035, 0.035, 0.035]
-    t_fit = median_seconds(lambda: fit_gravity(R, W), repeat=7)
+    A, b = rng.normal(size=(6 * N, 10)), rng.normal(size=6 * N)
+    lstsq = "numpy.linalg.lstsq, 6N × 10"
+    rows = [row("fit_gravity, 100 000 rows (standard model)",
+                *median_pair(lambda: fit_gravity(R, W), lambda: np.linalg.lstsq(A, b, rcond=None),
+                             repeat=7), 1.0, 1e3, "ms", lstsq)]
 
     T = np.eye(4)
     T[:3, :3] = Rotation.from_euler("XYZ", [0, 30, 0], degrees=True).as_matrix()
@@ -36,18 +47,28 @@ def run() -> list[dict]:
     comp = WrenchCompensator(p, T)
     R1 = R[0]  # as the FK would hand it over: a (3, 3) ndarray
     w1 = tuple(W[0])
+    g = np.array([0.0, 0.0, -9.81])
     n = 20_000
-    t_tick = median_seconds(lambda: comp.tool_wrench(R1, w1), repeat=7, number=n)
+    tick_floor = lambda: R1.T @ g  # noqa: E731
+    matmul = "numpy R.T @ g, 3 × 3 by 3"
+    rows.append(row("compensate + move to tip, per tick (R as ndarray)",
+                    *median_pair(lambda: comp.tool_wrench(R1, w1), tick_floor, repeat=7,
+                                 number=n), 10.0, 1e6, "µs", matmul))
     R1f = R1.ravel().tolist()
-    t_tick_flat = median_seconds(lambda: comp.tool_wrench(R1f, w1), repeat=7, number=n)
-    t_batch = median_seconds(
-        lambda: wrench_sensor_to_tool(compensate_wrench(R, W, p), T), repeat=7
-    ) / N
-    t_cli = median_command_seconds(["dentical", "gravity-fit", str(SAMPLE), "--json"], repeat=5)
-    return [
-        row("fit_gravity, 100 000 rows (standard model)", t_fit, 0.100, 1e3, "ms"),
-        row("compensate + move to tip, per tick (R as ndarray)", t_tick, 10e-6, 1e6, "µs"),
-        row("compensate + move to tip, per tick (R as 9 floats)", t_tick_flat, 10e-6, 1e6, "µs"),
-        row("compensate + move to tip, batch, per sample", t_batch, 10e-6, 1e6, "µs"),
-        row("dentical gravity-fit on the 16-pose sample (whole command)", t_cli, 2.0, 1e3, "ms"),
-    ]
+    rows.append(row("compensate + move to tip, per tick (R as 9 floats)",
+                    *median_pair(lambda: comp.tool_wrench(R1f, w1), tick_floor, repeat=7,
+                                 number=n), 10.0, 1e6, "µs", matmul))
+    RT = R.transpose(0, 2, 1)
+    t_batch, t_floor = median_pair(
+        lambda: wrench_sensor_to_tool(compensate_wrench(R, W, p), T), lambda: RT @ g, repeat=7)
+    rows.append(row("compensate + move to tip, batch, per sample", t_batch / N, t_floor / N,
+                    10.0, 1e6, "µs", "numpy R.T @ g on N samples"))
+    figure = "dentical gravity-fit on the 16-pose sample (whole command)"
+    start = "bare python -c 'import numpy, click'"
+    try:
+        rows.append(row(figure, *median_command_pair(
+            ["dentical", "gravity-fit", str(SAMPLE), "--json"],
+            python_floor("import numpy, click"), repeat=5), 5.0, 1e3, "ms", start))
+    except (subprocess.CalledProcessError, FileNotFoundError):
+        rows.append(failed_row(figure, 5.0, "ms", start))
+    return rows

@@ -7,13 +7,14 @@ only parse options and render results; the work is done by library functions.
 
 from __future__ import annotations
 
-import importlib
 import os
 import sys
+import warnings
 
 import click
 
 from dentical import __version__
+from dentical.commands._lazy import LazyGroup
 
 # name -> (module:attribute, one-line help shown by --help without importing the module)
 COMMANDS: dict[str, tuple[str, str]] = {
@@ -41,42 +42,6 @@ COMMANDS: dict[str, tuple[str, str]] = {
 }
 
 
-class LazyGroup(click.Group):
-    """A click group whose subcommands are imported on first use.
-
-    ``lazy`` maps a command name to ``(\"module:attribute\", short help)``.
-    """
-
-    def __init__(self, *args, lazy: dict[str, tuple[str, str]] | None = None, **kwargs):
-        super().__init__(*args, **kwargs)
-        self.lazy = dict(lazy or {})
-
-    def list_commands(self, ctx):
-        return sorted(set(super().list_commands(ctx)) | set(self.lazy))
-
-    def get_command(self, ctx, name):
-        if name in self.commands:
-            return self.commands[name]
-        if name not in self.lazy:
-            return None
-        module, attr = self.lazy[name][0].split(":")
-        cmd = getattr(importlib.import_module(module), attr)
-        self.add_command(cmd, name)
-        return cmd
-
-    def format_commands(self, ctx, formatter):
-        rows = []
-        for name in self.list_commands(ctx):
-            if name in self.lazy:
-                rows.append((name, self.lazy[name][1]))
-            else:
-                cmd = self.commands[name]
-                rows.append((name, cmd.get_short_help_str(formatter.width)))
-        if rows:
-            with formatter.section("Commands"):
-                formatter.write_dl(rows)
-
-
 def _fail(message: str, code: int) -> None:
     click.echo(f"dentical: error: {message}", err=True)
     sys.exit(code)
@@ -93,6 +58,9 @@ class DenticalGroup(LazyGroup):
         from dentical.errors import DenticalError
 
         extra.pop("standalone_mode", None)
+        # results are checked for finiteness where they are made; numpy's floating-point
+        # RuntimeWarnings are noise on a terminal, never the message
+        warnings.filterwarnings("ignore", category=RuntimeWarning)
         try:
             rv = super().main(args=args, prog_name=prog_name or "dentical",
                               standalone_mode=False, **extra)
@@ -108,7 +76,9 @@ class DenticalGroup(LazyGroup):
         except click.ClickException as exc:
             _fail(exc.format_message(), exc.exit_code)
         except DenticalError as exc:
-            _fail(str(exc), exc.exit_code)
+            from dentical.commands._common import remedy_hint
+
+            _fail(str(exc) + remedy_hint(exc), exc.exit_code)
         except BrokenPipeError:
             sys.exit(0)
         except (ConnectionError, TimeoutError) as exc:
@@ -126,14 +96,19 @@ class DenticalGroup(LazyGroup):
         sys.exit(rv if isinstance(rv, int) else 0)
 
 
-@click.group(cls=DenticalGroup, lazy=COMMANDS, context_settings={"help_option_names": ["-h", "--help"]})
+@click.group(cls=DenticalGroup, lazy=COMMANDS, invoke_without_command=True,
+             context_settings={"help_option_names": ["-h", "--help"]})
 @click.version_option(__version__, prog_name="dentical")
-def cli() -> None:
+@click.pass_context
+def cli(ctx: click.Context) -> None:
     """dentical: calibration, kinematics and control for robot-assisted root-canal treatment.
 
     Poses are Mecademic's: x, y, z in mm and α, β, γ in degrees (mobile XYZ).
-    Every command takes --json for scripting.
+    Every command takes --json for scripting, and -o FILE to also write its result
+    (JSON, or CSV for batch commands; '-o -': that result alone on standard output).
     """
+    if ctx.invoked_subcommand is None:
+        click.echo(ctx.get_help())
 
 
 def main() -> None:

@@ -7,7 +7,7 @@ rm -f out/dentibot.toml
 step() { printf '\n\033[1m== %s\033[0m\n' "$*"; }
 
 # --- kinematics ---
-step "Forward kinematics: the flange at the zero pose (REFERENCE test vector: 190, 0, 308 mm; 0, 90, 0 deg)"
+step "Forward kinematics: the flange at the zero pose (docs/kinematics.md#test-vectors: 190, 0, 308 mm; 0, 90, 0 deg)"
 dentical fk --joints 0,0,0,0,0,0
 step "The tool tip with a SetTrf, flange pointing down"
 dentical fk --joints 0,0,0,0,90,0 --trf 79.9,0.1,77.9,0,0,0

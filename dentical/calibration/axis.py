@@ -1,4 +1,6 @@
-"""Insertion axis from the tips of files of different lengths → ``SetTrf`` (REFERENCE.md §5).
+"""Insertion axis from the tips of files of different lengths → ``SetTrf``.
+
+Method, errata and precision: docs/calibration.md#insertion-axis.
 
 The tips of two files (found with the TCP method) differ along the insertion direction:
 ``t̂ = (tip_long − tip_short)/|tip_long − tip_short|``, pointing deeper. ``R = Rx(α)·Ry(β)``
@@ -17,6 +19,7 @@ import numpy as np
 
 from dentical.calibration.tcp import MAX_POSITION, TIP_PLAUSIBLE, tip_plausibility_warning
 from dentical.errors import GeometryError, InputError
+from dentical.kinematics.rotations import euler_xy_from_direction
 
 #: tips closer than this (m) cannot give a direction
 MIN_SEPARATION = 1.0e-3
@@ -77,18 +80,11 @@ def angles_from_direction(d: np.ndarray) -> tuple[float, float]:
     """``(α, β)`` in rad with ``Rx(α)·Ry(β)·e_z = d̂``; β in [−π/2, π/2], α in (−π, π].
 
     Correct for every direction, including ``t̂y = 0`` with ``t̂z < 0`` (α = 180°, where the
-    thesis's eq 3.25 fails) and ``t̂ = ±x`` (β = ±90°, α = 0 by convention).
+    design document's eq 3.25 fails) and ``t̂ = ±x`` (β = ±90°, α = 0 by convention); see
+    :func:`dentical.kinematics.rotations.euler_xy_from_direction`.
     """
-    d = np.asarray(d, dtype=float)
-    d = d / np.linalg.norm(d)
-    # β = asin(t̂x), written as atan2 so it stays accurate near ±90° where asin loses digits
-    beta = math.atan2(float(d[0]), math.hypot(float(d[1]), float(d[2])))
-    if math.hypot(d[1], d[2]) < 1e-15:
-        return 0.0, beta
-    alpha = math.atan2(-float(d[1]), float(d[2]))
-    if alpha <= -math.pi + 1e-15:  # atan2(−0.0, −1) = −π: report +180°, one value per axis
-        alpha = math.pi
-    return alpha + 0.0, beta + 0.0
+    alpha, beta = euler_xy_from_direction(d)
+    return float(alpha), float(beta)
 
 
 def angle_jacobian(d: np.ndarray) -> np.ndarray:
@@ -135,7 +131,7 @@ def _direction_warnings(deeper: np.ndarray, shallower: np.ndarray) -> list[str]:
         return [
             f"the longer file's tip is nearer the flange ({np.linalg.norm(deeper) * 1e3:.1f} mm) "
             f"than the shorter one's ({np.linalg.norm(shallower) * 1e3:.1f} mm), so tool +z "
-            f"would point out of the canal: check that --long/--short (or the --tips lengths) "
+            f"would point out of the canal: check that the long and short tips (or the file lengths) "
             f"are not swapped"
         ]
     return []
@@ -175,7 +171,7 @@ def _finish(
     if abs(beta) > BETA_WARN:
         warnings.append(
             f"β = {math.degrees(beta):.1f}° is near ±90°: the axis is almost along flange x, "
-            f"so α and the γ = 0 convention are ill-defined; choose γ deliberately (--gamma)"
+            f"so α and the γ = 0 convention are ill-defined; choose γ deliberately"
         )
     return AxisResult(
         direction=direction,
@@ -226,7 +222,7 @@ def axis_from_tips(
     L = np.asarray(tip_long, float).reshape(3)
     S = np.asarray(tip_short, float).reshape(3)
     if tip not in ("long", "short"):
-        raise InputError(f"--tip must be long or short, got {tip!r}")
+        raise InputError(f"the working tip must be long or short, got {tip!r}")
     P = np.array([L, S])
     warnings = _check_tips(P)
     diff = L - S
@@ -290,13 +286,13 @@ def fit_axis_line(
         raise InputError(f"a line fit needs at least 2 tips with one length each, got {N}")
     if isinstance(tip, str):
         if tip not in ("long", "short"):
-            raise InputError(f"--tip must be long, short or a file length, got {tip!r}")
+            raise InputError(f"the working tip must be long, short or a file length, got {tip!r}")
         work = int(np.argmax(Lk) if tip == "long" else np.argmin(Lk))
     else:
         match = np.flatnonzero(np.abs(Lk - float(tip)) < 1e-9)
         if len(match) != 1:
             given = ", ".join(f"{v * 1e3:g}" for v in Lk)
-            raise InputError(f"--tip {float(tip) * 1e3:g}: no single file of that length ({given} mm)")
+            raise InputError(f"tip {float(tip) * 1e3:g} mm: no single file of that length ({given} mm)")
         work = int(match[0])
     warnings = _check_tips(P)
     span = float(Lk.max() - Lk.min())

@@ -28,11 +28,12 @@ from dentical.calibration.gravity import (
     design_torque,
     predicted_uncertainty,
 )
-from dentical.control.wrench import G_BASE
 from dentical.errors import GeometryError, InputError
-from dentical.kinematics.forward import joint_frames
+from dentical.kinematics.forward import T_base_tool, joint_frames
 from dentical.kinematics.jacobian import singularity_distances
+from dentical.kinematics.payload import G_BASE
 from dentical.kinematics.robot import SerialRobot, meca500_r3
+from dentical.kinematics.rotations import angle_between_vectors
 
 #: default tip box (m) in the base frame: in front of the Meca500, above its base plate
 DEFAULT_BOX = ((0.10, -0.20, 0.10), (0.32, 0.20, 0.42))
@@ -86,10 +87,6 @@ class GravityPlan:
     n_candidates: int
 
 
-def _angle(u: np.ndarray, v: np.ndarray) -> np.ndarray:
-    return np.arctan2(np.linalg.norm(np.cross(u, v), axis=-1), np.sum(u * v, axis=-1))
-
-
 def pose_features(
     robot: SerialRobot,
     q: np.ndarray,
@@ -100,8 +97,11 @@ def pose_features(
 
     Parameters
     ----------
+    robot : SerialRobot
     q : ndarray, shape (N, 6)
         Joint angles (rad).
+    T_flange_sensor, T_flange_tool : ndarray, shape (4, 4), optional
+        Sensor and tool frames in the flange frame (m); identity by default.
 
     Returns
     -------
@@ -109,20 +109,16 @@ def pose_features(
         ``g_sensor`` (N, 3) unit, ``tip`` (N, 3) m, ``tool_tilt`` (N,) rad, ``wrist`` and
         ``elbow`` (N,) rad, ``shoulder`` (N,) m.
     """
-    T_FS = np.eye(4) if T_flange_sensor is None else np.asarray(T_flange_sensor, float)
-    T_FT = np.eye(4) if T_flange_tool is None else np.asarray(T_flange_tool, float)
     R, p = joint_frames(robot, q)
-    R_BF = R[:, -1] @ robot.T_last_flange[:3, :3]
-    p_BF = p[:, -1] + R[:, -1] @ robot.T_last_flange[:3, 3]
-    R_BS = R_BF @ T_FS[:3, :3]
-    g = np.einsum("nji,j->ni", R_BS, np.asarray(G_BASE) / np.linalg.norm(G_BASE))
-    tip = p_BF + R_BF @ T_FT[:3, 3]
-    tool_z = R_BF @ T_FT[:3, 2]
+    # the sensor, like the tool, is a frame fixed to the flange
+    R_base_sensor = T_base_tool(robot, q, T_flange_sensor)[..., :3, :3]
+    T_base_tool_q = T_base_tool(robot, q, T_flange_tool)
+    g = np.einsum("nji,j->ni", R_base_sensor, np.asarray(G_BASE) / np.linalg.norm(G_BASE))
     wrist, elbow, shoulder = singularity_distances(R, p)
     return {
         "g_sensor": g,
-        "tip": tip,
-        "tool_tilt": _angle(tool_z, np.array([0.0, 0.0, -1.0])),
+        "tip": T_base_tool_q[..., :3, 3],
+        "tool_tilt": angle_between_vectors(T_base_tool_q[..., :3, 2], np.array([0.0, 0.0, -1.0])),
         "wrist": wrist,
         "elbow": elbow,
         "shoulder": shoulder,
@@ -292,9 +288,10 @@ def plan_gravity_poses(
     """
     robot = robot or meca500_r3()
     if robot.n != 6:
-        raise InputError(f"{robot.name}: gravity-plan needs a 6-joint arm with a spherical wrist")
+        raise InputError(f"{robot.name}: planning gravity poses needs a 6-joint arm with a "
+                         "spherical wrist")
     if k < 4:
-        raise InputError(f"--count {k}: need at least 4 poses (12-24 recommended)")
+        raise InputError(f"{k} poses asked for: need at least 4 (12-24 recommended)")
     lo, hi = np.asarray(box[0], float), np.asarray(box[1], float)
     if lo.shape != (3,) or hi.shape != (3,) or np.any(lo >= hi):
         raise InputError("box: need xmin<xmax, ymin<ymax, zmin<zmax")
@@ -305,7 +302,7 @@ def plan_gravity_poses(
         raise InputError(
             f"margin {np.degrees(margin):.1f} deg leaves no range for joint {j + 1} "
             f"({np.degrees(robot.lower[j]):.0f}..{np.degrees(robot.upper[j]):.0f} deg); "
-            "reduce --margin-deg"
+            "reduce the margin"
         )
     rng = np.random.default_rng(seed)
     Q = robot.random_configurations(n_samples, rng, margin=margin)

@@ -5,7 +5,7 @@ What the generator puts in, per averaged sample (one CSV row), all SI:
 * the tool: the 139 g handpiece on a 31 g adapter, centre of mass a few mm off the sensor
   axis and 46 mm out along it (``TRUE_PARAMS``);
 * sensor bias of tens of mN and a few mN·m, optionally drifting linearly in time;
-* sensor noise of the quiet Mini40 on this rig, 2 mN and 0.07 mN·m (REFERENCE.md §1);
+* sensor noise of the quiet Mini40 on this rig, 2 mN and 0.07 mN·m (docs/devices.md#ati-mini40-sensor);
 * model errors, which dominate real residuals:
 
   - a fixed calibration-matrix (gain and crosstalk) error of 1 % on the sensed load;
@@ -13,8 +13,9 @@ What the generator puts in, per averaged sample (one CSV row), all SI:
   - a per-visit random wrench of 15 mN and 0.5 mN·m (hysteresis, cable drag, settling).
 
   They bring the fit residuals to the 0.02–0.03 N and ≈ 1 mN·m RMS expected for this rig
-  (REFERENCE.md §6). The calibration-matrix error is systematic: it biases the mass and
-  centre of mass by up to ~1 % without showing in the statistical 1σ, as on a real sensor;
+  (docs/gravity.md#expected-residuals-for-this-rig). The calibration-matrix error is
+  systematic: it biases the mass and centre of mass by up to ~1 % without showing in the
+  statistical 1σ, as on a real sensor;
 * time stamps: each pose takes ``move_s + settle_s + average_s``.
 
 Joint angles are rounded to 1e-4 deg before anything is computed from them, as written.
@@ -26,8 +27,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from dentical.control.wrench import G_BASE, GravityParams, gravity_wrench
 from dentical.kinematics.forward import T_base_flange
+from dentical.kinematics.payload import G_BASE, GravityParams, gravity_wrench
 from dentical.kinematics.robot import SerialRobot, meca500_r3
 from dentical.kinematics.rotations import matrix_from_euler_xyz
 
@@ -132,11 +133,11 @@ def synth_static(
     within = np.tile(np.arange(rows_per_pose), len(visits))
     t = np.repeat(visit_start, rows_per_pose) + move_s + settle_s + (within + 0.5) * average_s
 
-    T_FS = np.eye(4) if T_flange_sensor is None else np.asarray(T_flange_sensor, float)
+    T_flange_sensor = np.eye(4) if T_flange_sensor is None else np.asarray(T_flange_sensor, float)
     R_BF = T_base_flange(robot, q)[:, :3, :3]
     # the real arm differs from nominal FK: one small rotation per visit
     err = matrix_from_euler_xyz(rng.normal(0.0, orientation_error, (len(visits), 3)))
-    R_BS = R_BF @ np.repeat(err, rows_per_pose, axis=0) @ T_FS[:3, :3]
+    R_BS = R_BF @ np.repeat(err, rows_per_pose, axis=0) @ T_flange_sensor[:3, :3]
     load = gravity_wrench(R_BS, GravityParams(truth.mass, truth.com, (0, 0, 0), (0, 0, 0), G_BASE))
     E_f = np.eye(3) + rng.normal(0.0, gain_error, (3, 3))
     E_t = np.eye(3) + rng.normal(0.0, gain_error, (3, 3))
@@ -162,11 +163,10 @@ def format_static_csv(ds: StaticDataset) -> str:
     Torques in N·mm exercise the reader's unit suffixes; the format is fixed so that
     regenerating with the same seed reproduces the file byte for byte.
     """
-    lines = ["pose,t_s,j1,j2,j3,j4,j5,j6,fx,fy,fz,tx_Nmm,ty_Nmm,tz_Nmm"]
-    qd = np.degrees(ds.q)
-    for i in range(len(ds.pose)):
-        j = ",".join(f"{v:.4f}" for v in qd[i])
-        f = ",".join(f"{v:.5f}" for v in ds.wrench[i, :3])
-        tq = ",".join(f"{v * 1e3:.4f}" for v in ds.wrench[i, 3:])
-        lines.append(f"{ds.pose[i]},{ds.t[i]:.1f},{j},{f},{tq}")
-    return "\n".join(lines).replace("-0.0000,", "0.0000,") + "\n"
+    from dentical.io.csvio import format_csv
+
+    header = "pose,t_s,j1,j2,j3,j4,j5,j6,fx,fy,fz,tx_Nmm,ty_Nmm,tz_Nmm".split(",")
+    cols = np.column_stack([ds.pose, ds.t, np.degrees(ds.q), ds.wrench[:, :3],
+                            ds.wrench[:, 3:] * 1e3])
+    fmt = ["%d", "%.1f"] + ["%.4f"] * 6 + ["%.5f"] * 3 + ["%.4f"] * 3
+    return format_csv(header, cols, fmt).replace("-0.0000,", "0.0000,")

@@ -19,7 +19,12 @@ import numpy as np
 from dentical.kinematics.forward import T_base_flange
 from dentical.kinematics.jacobian import fk_and_jacobian, singularity_report
 from dentical.kinematics.robot import SerialRobot, meca500_r3
-from dentical.kinematics.rotations import matrix_from_euler_xyz, skew
+from dentical.kinematics.rotations import (
+    direction_from_euler_xy,
+    matrix_from_rotvec,
+    rotvec_from_matrix,
+    transform_from,
+)
 
 DEG = math.pi / 180.0
 
@@ -40,22 +45,11 @@ MIN_SHOULDER_MM = 30.0
 
 
 def axis_direction(alpha: float, beta: float) -> np.ndarray:
-    """Unit z axis of ``Rx(α)·Ry(β)`` (rad): the insertion direction in the flange frame."""
-    return matrix_from_euler_xyz(np.array([alpha, beta, 0.0]))[:, 2]
+    """Unit z axis of ``Rx(α)·Ry(β)`` (rad): the insertion direction in the flange frame.
 
-
-def _rotvec_matrix(axis: np.ndarray, angle: float) -> np.ndarray:
-    """Rodrigues: rotation by ``angle`` (rad) about unit ``axis``."""
-    a = np.asarray(axis, dtype=float) / np.linalg.norm(axis)
-    K = skew(a)
-    return np.eye(3) + math.sin(angle) * K + (1 - math.cos(angle)) * (K @ K)
-
-
-def _log_rotation(R: np.ndarray) -> np.ndarray:
-    """Rotation vectors of rotation matrices, (..., 3, 3) → (..., 3), robust for angles < π."""
-    from scipy.spatial.transform import Rotation
-
-    return Rotation.from_matrix(R.reshape(-1, 3, 3)).as_rotvec().reshape(R.shape[:-2] + (3,))
+    :func:`dentical.kinematics.rotations.direction_from_euler_xy` of ``[α, β]``.
+    """
+    return direction_from_euler_xy(np.array([alpha, beta]))
 
 
 def inverse_kinematics(
@@ -96,7 +90,7 @@ def inverse_kinematics(
         e = np.concatenate(
             [
                 T_target[:, :3, 3] - T[:, :3, 3],
-                _log_rotation(T_target[:, :3, :3] @ np.swapaxes(T[:, :3, :3], 1, 2)),
+                rotvec_from_matrix(T_target[:, :3, :3] @ np.swapaxes(T[:, :3, :3], 1, 2)),
             ],
             axis=1,
         )
@@ -214,12 +208,11 @@ def touch_poses(
             spin = rng.uniform(-spin_deg, spin_deg)
         h = np.array([math.cos(az * DEG), math.sin(az * DEG), 0.0])
         # tilt about a horizontal base axis through the pivot, spin about the tool axis
-        R = _rotvec_matrix(np.cross([0, 0, 1.0], h) if tilt else h, tilt * DEG) @ R0
-        R = R @ _rotvec_matrix(d_flange, spin * DEG)
+        tilt_axis = np.cross([0, 0, 1.0], h) if tilt else h  # horizontal, unit
+        R = matrix_from_rotvec(tilt * DEG * tilt_axis) @ R0
+        R = R @ matrix_from_rotvec(spin * DEG * d_flange / np.linalg.norm(d_flange))
         e = rng.normal(0.0, sigma, 3)
-        T = np.eye(4)
-        T[:3, :3] = R
-        T[:3, 3] = pivot + e - R @ tip
+        T = transform_from(R, pivot + e - R @ tip)
         q, ok = inverse_kinematics(robot, T[None], q0)
         if ok[0] and _acceptable(robot, q[0]):
             qs.append(q[0])

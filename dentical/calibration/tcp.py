@@ -1,4 +1,4 @@
-"""Tool-centre point (TCP) from N touches of one fixed point (REFERENCE.md §4).
+"""Tool-centre point (TCP) from N touches of one fixed point (docs/calibration.md).
 
 With the tip held on one point in N flange poses ``(R_i, p_i)`` (flange in base), every pose
 satisfies ``R_i·t + p_i = c``: ``t`` is the tip in the flange frame, ``c`` the touched point in
@@ -24,7 +24,8 @@ from itertools import combinations
 
 import numpy as np
 
-from dentical.errors import GeometryError
+from dentical.errors import Advice, GeometryError
+from dentical.kinematics.rotations import angle_between_rotations
 
 #: fewest poses accepted (2 poses leave the tip along their relative rotation axis unknown)
 MIN_POSES = 3
@@ -170,7 +171,7 @@ class TcpResult:
             if self.robust:
                 advice.append(f"{len(self.outliers)} outlier(s) rejected")
             else:
-                advice.append(f"{len(self.outliers)} outlier(s) flagged, rerun with --robust")
+                advice.append(f"{len(self.outliers)} outlier(s) flagged, a robust solve rejects them")
         return text + ("; " + "; ".join(advice) if advice else "")
 
 
@@ -301,8 +302,9 @@ def max_rotation_between(R: np.ndarray) -> float:
         R = R[np.unique(np.concatenate([far, even]))]
     F = R.reshape(len(R), 9)
     # trace(R_iᵀ R_j) is the dot product of the flattened matrices; the smallest is the widest
-    tr = min(max(float((F @ F.T).min()), -1.0), 3.0)
-    return float(np.arccos((tr - 1.0) / 2.0))
+    # pair, whose angle is then taken accurately (arccos of the trace loses digits near 0 and π)
+    i, j = np.unravel_index(np.argmin(F @ F.T), (len(R), len(R)))
+    return float(angle_between_rotations(R[i], R[j]))
 
 
 def _check_geometry(M: np.ndarray, n: int, where: str = "") -> tuple[np.ndarray, np.ndarray]:
@@ -562,12 +564,11 @@ def solve_tcp(
     if spread < min_spread:
         msg = (
             f"orientation spread {math.degrees(spread):.1f}° is below "
-            f"{math.degrees(min_spread):.0f}°: tilt the tool 30° or more in three directions "
-            f"(or pass --force)"
+            f"{math.degrees(min_spread):.0f}°: tilt the tool 30° or more in three directions"
         )
         if not force:
-            raise GeometryError(msg)
-        warnings.append(msg.replace(" (or pass --force)", ""))
+            raise GeometryError(msg + ", or accept the narrow spread deliberately", remedy="force")
+        warnings.append(msg)
     r, d, sigma, n = _stats(R, p, used, t, c)
     du = d[used]
     cov = _covariance(M, Ru.mean(axis=0), n, sigma)
@@ -599,10 +600,10 @@ def solve_tcp(
             (where[i] if where else f"row {i}") + f" ({d[i] * 1e3:.3f} mm)" for i in outliers[:5]
         )
         more = f" and {len(outliers) - 5} more" if len(outliers) > 5 else ""
-        warnings.append(
-            f"{len(outliers)} pose(s) look like outliers: {rows}{more}; rerun with --robust "
-            f"to reject them"
-        )
+        warnings.append(Advice(
+            f"{len(outliers)} pose(s) look like outliers: {rows}{more}; a robust solve rejects them",
+            remedy="robust",
+        ))
     if robust and len(outliers) > 0.4 * N:
         warnings.append(
             f"{len(outliers)} of {N} poses rejected: the recording is suspect, check the tip"

@@ -5,14 +5,18 @@ from __future__ import annotations
 import click
 
 from dentical.commands._common import (
-    check_output_path,
+    SEED,
+    check_outputs,
     console,
+    deliver,
     emit_json,
+    finite_option,
     fmt,
     json_option,
     make_table,
     output_option,
     parse_floats,
+    parse_trf,
     robot_model_option,
     trf_from_options,
     trf_option,
@@ -28,10 +32,20 @@ sensor_mount_option = click.option(
 
 def _mount(text):
     """``--sensor-mount`` → (values in mm/deg, T_flange_sensor in m)."""
-    from dentical.control.wrench import T_flange_sensor
+    from dentical.kinematics.payload import T_flange_sensor
 
-    vals = [0.0] * 6 if text is None else parse_floats(text, 6, "--sensor-mount")
+    vals = [0.0] * 6 if text is None else parse_trf(text, "--sensor-mount")
     return vals, T_flange_sensor(vals)
+
+
+#: plausible ranges of the noise options: below, χ² means nothing; above, no F/T sensor
+NOISE_FORCE_RANGE = (1e-6, 100.0)  # N
+NOISE_TORQUE_RANGE = (1e-8, 10.0)  # N·m
+
+
+def _check_noise(noise_force, noise_torque):
+    finite_option("--noise-force", noise_force, *NOISE_FORCE_RANGE, "N")
+    finite_option("--noise-torque", noise_torque, *NOISE_TORQUE_RANGE, "N·m")
 
 
 # --- gravity-fit --------------------------------------------------------------------------------
@@ -47,27 +61,27 @@ def _mount(text):
 @click.option("--holdout", type=click.IntRange(min=0), default=0, show_default=True,
               help="Keep K poses out of the fit and report residuals on them.")
 @click.option("--drift", is_flag=True, help="Also fit a linear bias drift (needs a t column).")
-@click.option("--noise-force", type=click.FloatRange(min=0, min_open=True), default=None,
-              help="Expected noise per averaged sample (N) for χ². Default 0.025.")
-@click.option("--noise-torque", type=click.FloatRange(min=0, min_open=True), default=None,
-              help="Expected noise per averaged sample (N·m) for χ². Default 0.001.")
-@click.option("--max-condition", type=click.FloatRange(min=1), default=None,
-              help="Refuse above this column-scaled condition number. Default 30.")
+@click.option("--noise-force", type=float, default=None, metavar="N",
+              help="Expected noise per averaged sample (N) for χ², 1e-6 to 100. Default 0.025.")
+@click.option("--noise-torque", type=float, default=None, metavar="NM",
+              help="Expected noise per averaged sample (N·m) for χ², 1e-8 to 10. Default 0.001.")
+@click.option("--max-condition", type=float, default=None,
+              help="Refuse above this column-scaled condition number (1 to 1e6). Default 30.")
 @click.option("--profile", type=click.Path(dir_okay=False), default=None,
               help="Store the result as [gravity] in this calibration profile (TOML).")
 @click.option("--plot", type=click.Path(dir_okay=False), default=None,
               help="Draw residuals per pose and axis to this PNG.")
 @robot_model_option
 @json_option
-@output_option
+@output_option()
 def gravity_fit(static_csv, sensor_mount, model, holdout, drift, noise_force, noise_torque,
                 max_condition, profile, plot, robot_model, as_json, output):
     """Tool mass, centre of mass and sensor bias from static samples (STATIC_CSV).
 
     Each row is one averaged static sample: a pose (x,y,z,alpha,beta,gamma, recorded with
     TRF and WRF at zero) or joints (j1..j6), and a wrench fx,fy,fz (N), tx,ty,tz (N·m; unit
-    suffixes such as tz_Nmm are honoured). A t column (s) enables --drift. -o writes the
-    JSON report to a file.
+    suffixes such as tz_Nmm are honoured). A t column (s) enables --drift. -o FILE also
+    writes the JSON report; --profile stores the result as [gravity].
 
     \b
     Examples:
@@ -75,20 +89,29 @@ def gravity_fit(static_csv, sensor_mount, model, holdout, drift, noise_force, no
       dentical gravity-fit static.csv --holdout 3 --plot residuals.png
       dentical gravity-fit static.csv --model tilt --profile dentibot.toml --json
     """
-    check_output_path(output)
-    check_output_path(plot)
+    check_outputs({"-o": output, "--plot": plot, "--profile": profile}, inputs=[static_csv])
+    _check_noise(noise_force, noise_torque)
+    finite_option("--max-condition", max_condition, 1.0, 1e6)
     from dentical.calibration import gravity as G
-    from dentical.calibration import gravity_report
+    from dentical.calibration.gravity import report as gravity_report
+    from dentical.errors import GeometryError
 
-    mount_vals, T_FS = _mount(sensor_mount)
+    mount_vals, T_flange_sensor = _mount(sensor_mount)
+    if profile:  # a broken profile is refused before any work or output, not after
+        from dentical.io.profile import load_profile
+
+        load_profile(profile)
     from dentical.io.csvio import read_table
-    from dentical.kinematics.robot import load_robot_model
+    from dentical.kinematics.model_files import load_robot_model
 
     table = read_table(static_csv, require=("wrench",), one_of=("pose", "joints"), min_rows=3)
     if drift and "t" not in table.columns:
         raise InputError(f"{table.source}: --drift needs a time column t (s) in the header")
-    robot = load_robot_model(robot_model) if table.has("joints") and not table.has("pose") else None
-    R_BS = G.sensor_orientations(table, T_FS, robot)
+    robot = load_robot_model(robot_model) if table.has("joints") or robot_model else None
+    notes: list[str] = []
+    R_BS = G.sensor_orientations(table, T_flange_sensor, robot, notes)
+    for n in notes:
+        warn(n)
     # a pose column groups rows by label (revisits, jittery angles); else equal orientations
     pose_of_row, labels = None, None
     if "pose" in table.extra:
@@ -97,12 +120,17 @@ def gravity_fit(static_csv, sensor_mount, model, holdout, drift, noise_force, no
             raise InputError(f"{table.where(blank[0])}: the pose column is empty (label every "
                              "row, or remove the column to group rows by orientation)")
         pose_of_row, labels = G.poses_from_labels(table.extra["pose"])
-    fit = G.fit_gravity(
-        R_BS, table.wrenches(), model=model, t=table.columns.get("t"), drift=drift,
-        holdout=holdout, pose_of_row=pose_of_row,
-        noise_force=noise_force or G.NOISE_FORCE, noise_torque=noise_torque or G.NOISE_TORQUE,
-        max_condition=max_condition or G.CONDITION_MAX,
-    )
+    try:
+        fit = G.fit_gravity(
+            R_BS, table.wrenches(), model=model, t=table.columns.get("t"), drift=drift,
+            holdout=holdout, pose_of_row=pose_of_row,
+            noise_force=noise_force or G.NOISE_FORCE, noise_torque=noise_torque or G.NOISE_TORQUE,
+            max_condition=max_condition or G.CONDITION_MAX,
+        )
+    except (GeometryError, InputError) as exc:
+        if str(exc).startswith(table.source):
+            raise
+        raise type(exc)(f"{table.source}: {exc}", remedy=exc.remedy) from None
     summary = gravity_report.fit_summary(fit, sensor_mount=mount_vals, source=table.source,
                                          where=table.where, pose_labels=labels)
     for w in summary["warnings"]:
@@ -110,15 +138,12 @@ def gravity_fit(static_csv, sensor_mount, model, holdout, drift, noise_force, no
     if plot:
         _plot_residuals(fit, plot, table.source, labels)
     if profile:
-        from dentical.io.profile import update_profile
+        from dentical.io.profile import GravitySection, update_profile
 
-        update_profile(profile, "gravity", gravity_report.profile_section(summary))
-    if output and output != "-":
-        emit_json(summary, output)
-    if as_json or output == "-":  # `-o -` is the JSON on stdout, without the tables
-        emit_json(summary)
-        return
-    _render_fit(summary, fit, profile, plot, output)
+        section = GravitySection.from_toml(gravity_report.profile_section(summary),
+                                           f"{profile}: [gravity]")
+        update_profile(profile, section)
+    deliver(output, as_json, summary, lambda: _render_fit(summary, fit, profile, plot, output))
 
 
 def _render_fit(s, fit, profile, plot, output):
@@ -225,23 +250,24 @@ def _plot_residuals(fit, path, source, pose_labels=None):
 @click.option("--box", default="100,-200,100,320,200,420", show_default=True,
               metavar="XMIN,YMIN,ZMIN,XMAX,YMAX,ZMAX",
               help="Box (mm, base frame) the tool tip must stay in.")
-@click.option("--margin-deg", type=click.FloatRange(min=0), default=10.0, show_default=True,
+@click.option("--margin-deg", type=float, default=10.0, show_default=True,
               help="Distance kept from every joint limit (deg).")
 @click.option("--max-tool-up-deg", type=click.FloatRange(0, 180), default=180.0,
               show_default=True,
               help="Largest angle of the tool axis from straight down (90 = horizontal).")
-@click.option("--noise-force", type=click.FloatRange(min=0, min_open=True), default=0.025,
-              show_default=True, help="Noise per averaged sample (N) for the predicted 1σ.")
-@click.option("--noise-torque", type=click.FloatRange(min=0, min_open=True), default=0.001,
-              show_default=True, help="Noise per averaged sample (N·m) for the predicted 1σ.")
-@click.option("--seed", type=int, default=0, show_default=True, help="Random seed (reproducible).")
+@click.option("--noise-force", type=float, default=0.025, show_default=True,
+              help="Noise per averaged sample (N) for the predicted 1σ, 1e-6 to 100.")
+@click.option("--noise-torque", type=float, default=0.001, show_default=True,
+              help="Noise per averaged sample (N·m) for the predicted 1σ, 1e-8 to 10.")
+@click.option("--seed", type=SEED, default=0, show_default=True,
+              help="Random seed (reproducible), 0 to 2³²−1.")
 @sensor_mount_option
 @trf_option
 @click.option("--profile", type=click.Path(dir_okay=False), default=None,
               help="Read the tool frame from [axis].settrf of this profile (unless --trf).")
 @robot_model_option
 @json_option
-@output_option
+@output_option("CSV: j1..j6 in deg")
 def gravity_plan(count, box, margin_deg, max_tool_up_deg, noise_force, noise_torque, seed,
                  sensor_mount, trf, profile, robot_model, as_json, output):
     """Propose reachable, well-conditioned static poses for gravity-fit.
@@ -257,26 +283,28 @@ def gravity_plan(count, box, margin_deg, max_tool_up_deg, noise_force, noise_tor
       dentical gravity-plan -k 16 -o poses.csv
       dentical gravity-plan --box 150,-150,150,300,150,400 --margin-deg 15 --json
     """
-    check_output_path(output)
+    check_outputs({"-o": output}, inputs=[profile, robot_model])
     if output == "-" and as_json:
         raise InputError("-o - and --json would both write to standard output: give -o a file")
+    finite_option("--margin-deg", margin_deg, 0.0, 360.0, "deg")
+    _check_noise(noise_force, noise_torque)
     import numpy as np
 
     from dentical.calibration.gravity_plan import plan_gravity_poses
-    from dentical.io.units import DEG, MM, pose_si_from_mecademic
-    from dentical.kinematics.forward import T_flange_tool_from_trf
-    from dentical.kinematics.robot import load_robot_model
+    from dentical.io.units import DEG, MM
+    from dentical.kinematics.api import tool_transform_from_settrf
+    from dentical.kinematics.model_files import load_robot_model
 
-    b = parse_floats(box, 6, "--box")
+    b = parse_floats(box, 6, "--box", bound=1e4, unit="mm")
     lo, hi = np.array(b[:3]) * MM, np.array(b[3:]) * MM
     if np.any(lo >= hi):
         raise InputError(f"--box {box}: need XMIN<XMAX, YMIN<YMAX, ZMIN<ZMAX")
-    _, T_FS = _mount(sensor_mount)
+    _, T_flange_sensor = _mount(sensor_mount)
     trf_v = trf_from_options(trf, profile)  # --profile is asked for its [axis]: strict
-    T_FT = None if trf_v is None else T_flange_tool_from_trf(pose_si_from_mecademic(trf_v))
+    T_flange_tool = tool_transform_from_settrf(trf_v)
     robot = load_robot_model(robot_model)
     plan = plan_gravity_poses(
-        count, robot=robot, T_flange_sensor=T_FS, T_flange_tool=T_FT, box=(lo, hi),
+        count, robot=robot, T_flange_sensor=T_flange_sensor, T_flange_tool=T_flange_tool, box=(lo, hi),
         margin=margin_deg * DEG, max_tool_up=max_tool_up_deg * DEG, noise_force=noise_force,
         noise_torque=noise_torque, seed=seed,
     )

@@ -3,13 +3,14 @@
 from __future__ import annotations
 
 import math
+import sys
 
 import click
 
 from dentical.commands._common import (
-    check_output_path,
+    check_outputs,
     console,
-    emit_json,
+    deliver,
     fmt,
     json_option,
     make_table,
@@ -28,7 +29,7 @@ SIGMA_MIN_WARN = 0.02
 
 
 def _robot(path):
-    from dentical.kinematics.robot import load_robot_model
+    from dentical.kinematics.model_files import load_robot_model
 
     return load_robot_model(path)
 
@@ -53,7 +54,7 @@ profile_option = click.option(
 @profile_option
 @robot_model_option
 @json_option
-@output_option
+@output_option("JSON; CSV of x..gamma with --joints-file")
 def fk(joints, joints_file, trf, profile_path, robot_model, as_json, output):
     """Forward kinematics: the FRF pose (or the TRF with --trf) in the base frame.
 
@@ -67,12 +68,13 @@ def fk(joints, joints_file, trf, profile_path, robot_model, as_json, output):
     """
     if (joints is None) == (joints_file is None):
         raise InputError("give exactly one of --joints J1,...,J6 or --joints-file FILE")
-    check_output_path(output)
+    check_outputs({"-o": output}, inputs=[joints_file, profile_path, robot_model])
     robot = _robot(robot_model)
     trf_v = trf_from_options(trf, profile_path)
-    from dentical.kinematics.api import forward_kinematics
-
+    units = {"pose": "mm, deg (mobile XYZ)"}
     if joints is not None:
+        from dentical.kinematics.api import forward_kinematics
+
         res = forward_kinematics(robot, _joints(joints, robot), trf_v)
         for w in res.warnings:
             warn(w)
@@ -80,40 +82,24 @@ def fk(joints, joints_file, trf, profile_path, robot_model, as_json, output):
             "frame": res.frame,
             "pose": _tidy_pose(res.pose, 9),  # 1e-9 mm and deg: round-off below this is noise
             "matrix": _tidy_matrix(res.matrix),
-            "units": {"pose": "mm, deg (mobile XYZ)", "matrix_translation": "mm"},
+            "units": {**units, "matrix_translation": "mm"},
             "warnings": res.warnings,
         }
-        if as_json:
-            emit_json(payload, output)
-            return
-        _render_pose(res, robot)
-        if output:  # the table goes to the terminal, the file gets what --json would print
-            emit_json(payload, output)
+        deliver(output, as_json, payload, lambda: _render_pose(res, robot))
         return
 
-    import numpy as np
+    from dentical.io.csvio import format_csv, read_table
+    from dentical.kinematics.api import forward_kinematics_table
 
-    from dentical.io.csvio import read_table, write_csv
-    from dentical.io.units import DEG
-    from dentical.kinematics.api import MAX_ABS_JOINT_DEG, check_joint_magnitudes, limit_warnings
-
-    table = read_table(joints_file)
-    q = table.joints(robot.n)  # (N, n) rad
-    absurd = np.flatnonzero(~np.all(np.abs(q) <= MAX_ABS_JOINT_DEG * DEG, axis=1))
-    if len(absurd):
-        check_joint_magnitudes(q[absurd[0]], table.where(absurd[0]))  # raises, naming the line
-    outside = np.flatnonzero(~robot.within_limits(q))  # vectorised: 100 000 rows stay fast
-    for i in outside[:5]:
-        warn(limit_warnings(robot, q[i], table.where(i))[0])
-    if len(outside) > 5:
-        warn(f"{len(outside)} rows in all have joints outside the limits")
-    res = forward_kinematics(robot, q / DEG, trf_v)
-    if as_json:
-        emit_json({"frame": res.frame, "poses": _tidy_pose(res.pose, 9), "units": "mm, deg (mobile XYZ)"},
-                  output)
-        return
+    res = forward_kinematics_table(robot, read_table(joints_file), trf_v)
+    for w in res.warnings:
+        warn(w)
+    payload = {"frame": res.frame, "poses": _tidy_pose(res.pose, 9), "units": units,
+               "warnings": res.warnings}
     # rounding to 1 nm / 1 µdeg first avoids printing round-off as "-0.000000"
-    write_csv(output, POSE_HEADER, _tidy_pose(res.pose, 6), fmt="{:.6f}")
+    text = format_csv(POSE_HEADER, _tidy_pose(res.pose, 6), fmt="%.6f")
+    # the batch result is the CSV: on standard output when there is no -o
+    deliver(output, as_json, payload, lambda: sys.stdout.write(text), file_text=text)
 
 
 def _tidy(a, decimals: int):
@@ -163,7 +149,7 @@ def _render_pose(res, robot):
 @profile_option
 @robot_model_option
 @json_option
-@output_option
+@output_option()
 def jacobian_cmd(joints, frame, trf, profile_path, robot_model, as_json, output):
     """Jacobian of one configuration; linear rows in mm/rad, angular rows in rad/rad.
 
@@ -172,7 +158,7 @@ def jacobian_cmd(joints, frame, trf, profile_path, robot_model, as_json, output)
       dentical jacobian --joints 10,-20,30,0,45,0 --frame base
       dentical jacobian --joints 10,-20,30,0,45,0 --frame tool --trf 79.9,0.1,77.9,0,0,0 --json
     """
-    check_output_path(output)
+    check_outputs({"-o": output}, inputs=[profile_path, robot_model])
     robot = _robot(robot_model)
     trf_v = trf_from_options(trf, profile_path)
     from dentical.kinematics.api import jacobian_at
@@ -194,6 +180,7 @@ def jacobian_cmd(joints, frame, trf, profile_path, robot_model, as_json, output)
         else ["vx", "vy", "vz", "alpha_dot", "beta_dot", "gamma_dot"],
         "sigma_min": sigma_min,
         "singular_values": res.sigma,
+        "manipulability": float(res.sigma.prod()),
         "singularity": {  # distances are null for arms not shaped like the Meca500
             "near": res.singularities,
             "wrist_deg": rep.wrist_deg,
@@ -202,9 +189,11 @@ def jacobian_cmd(joints, frame, trf, profile_path, robot_model, as_json, output)
         },
         "warnings": warnings,
     }
-    if as_json:
-        emit_json(payload, output)
-        return
+    deliver(output, as_json, payload, lambda: _render_jacobian(res, robot, frame, sigma_min))
+
+
+def _render_jacobian(res, robot, frame, sigma_min):
+    rep = res.report
     J = res.jacobian
     rows_lin = ("vx [mm/rad]", "vy [mm/rad]", "vz [mm/rad]")
     rows_ang = (
@@ -231,5 +220,4 @@ def jacobian_cmd(joints, frame, trf, profile_path, robot_model, as_json, output)
         f"σ_min = {sigma_min:.4g} (length-scaled by 0.1 m), manipulability = "
         f"{float(res.sigma.prod()):.4g}; {where}: {verdict}"
     )
-    if output:  # the table goes to the terminal, the file gets what --json would print
-        emit_json(payload, output)
+

@@ -5,14 +5,17 @@ from __future__ import annotations
 import click
 
 from dentical.commands._common import (
+    SEED,
     check_output_path,
+    check_outputs,
     console,
+    deliver,
     emit_json,
     fmt,
     json_option,
     make_table,
     output_option,
-    parse_floats,
+    parse_trf,
     robot_model_option,
     trf_option,
     warn,
@@ -21,7 +24,7 @@ from dentical.commands._common import (
 
 
 def _robot(path):
-    from dentical.kinematics.robot import load_robot_model
+    from dentical.kinematics.model_files import load_robot_model
 
     return load_robot_model(path)
 
@@ -32,18 +35,7 @@ def _T_flange_tool(trf: str | None):
         return None
     from dentical.kinematics.api import tool_transform_from_settrf
 
-    return tool_transform_from_settrf(parse_floats(trf, 6, "--trf"))
-
-
-def _plain(renderable, width: int = 160) -> str:
-    """A rich renderable as plain text (for files)."""
-    import io
-
-    from rich.console import Console
-
-    buf = io.StringIO()
-    Console(file=buf, width=width, color_system=None, highlight=False).print(renderable)
-    return buf.getvalue()
+    return tool_transform_from_settrf(parse_trf(trf))
 
 
 def _print_wide(renderable, width: int = 100) -> None:
@@ -72,14 +64,14 @@ def kinematics() -> None:
 @kinematics.command("model")
 @robot_model_option
 @json_option
-@output_option
+@output_option()
 def model_cmd(robot_model, as_json, output):
     """Print the robot model: DH table (mm, deg), joint limits (deg) and speed limits (deg/s)."""
     import numpy as np
 
     from dentical.kinematics.rotations import pose_from_transform
 
-    check_output_path(output)
+    check_outputs({"-o": output}, inputs=[robot_model])
     robot = _robot(robot_model)
     joints = []
     for i in range(robot.n):
@@ -107,9 +99,10 @@ def model_cmd(robot_model, as_json, output):
         "last_joint_to_flange_mm_deg": [float(v) for v in np.concatenate([pf[:3] * 1e3,
                                                                           np.degrees(pf[3:])])],
     }
-    if as_json:
-        emit_json(result, output)
-        return
+    deliver(output, as_json, result, lambda: _print_wide(_model_table(robot, joints)))
+
+
+def _model_table(robot, joints):
     if robot.dh is not None:
         cols = ["joint", "α_{i-1} °", "a_{i-1} mm", "d_i mm", "offset °", "min °", "max °",
                 "vmax °/s"]
@@ -124,11 +117,7 @@ def model_cmd(robot_model, as_json, output):
                  fmt(j["max_deg"], 1), fmt(j["vmax_deg_s"], 1)] for j in joints]
         title = (f"{robot.name}: fixed transform before each joint (pose, mobile XYZ), "
                  f"then RotZ(q) — {robot.source}")
-    table = make_table(title, cols, rows)
-    if output:
-        write_output(output, _plain(table, width=100))
-    else:
-        _print_wide(table)
+    return make_table(title, cols, rows)
 
 
 # --- symbolic ---------------------------------------------------------------------------------
@@ -139,7 +128,7 @@ def model_cmd(robot_model, as_json, output):
 @click.option("--fresh", is_flag=True, help="Derive again instead of using the shipped/cached result.")
 @robot_model_option
 @json_option
-@output_option
+@output_option("the derivation as text or LaTeX")
 def symbolic_cmd(latex, fresh, robot_model, as_json, output):
     """Print T06, Jg0 and Jg6 entry by entry (the corrected Appendix 8 of the thesis).
 
@@ -202,7 +191,7 @@ def symbolic_cmd(latex, fresh, robot_model, as_json, output):
 @click.option("--check", "check_only", is_flag=True,
               help="Only compare a fresh derivation with the shipped module; exit 1 if they differ.")
 @json_option
-@output_option
+@output_option("the generated Python module")
 def codegen_cmd(robot_model, check_only, as_json, output):
     """Derive afresh and write the generated numpy module (SI, vectorised over N).
 
@@ -273,12 +262,12 @@ def _sci(v: float, digits: int = 1) -> str:
 @kinematics.command("check")
 @click.option("--n", "n", type=click.IntRange(1, 100_000), default=1000, show_default=True,
               help="Number of random configurations within the joint limits.")
-@click.option("--seed", type=click.IntRange(min=0), default=0, show_default=True,
+@click.option("--seed", type=SEED, default=0, show_default=True,
               help="Random seed (a non-negative integer).")
 @robot_model_option
 @trf_option
 @json_option
-@output_option
+@output_option()
 def check_cmd(n, seed, robot_model, trf, as_json, output):
     """Cross-check FK and Jacobians: numpy, Pinocchio, sympy-generated code, finite differences.
 
@@ -286,65 +275,18 @@ def check_cmd(n, seed, robot_model, trf, as_json, output):
     Jacobians 1e-9 between methods and 1e-6 against central differences (h = 1e-6 rad),
     in mm/rad for linear rows and rad/rad for angular rows.
     """
-    check_output_path(output)
+    check_outputs({"-o": output}, inputs=[robot_model])
     robot = _robot(robot_model)
-    T_ft = _T_flange_tool(trf)
-    from dentical.kinematics.check import QUANTITIES, check_kinematics
+    T_flange_tool = _T_flange_tool(trf)
+    from dentical.kinematics.check import check_kinematics
 
     err = _err_console()
     with err.status("kinematics check …") as status:
-        result = check_kinematics(robot, T_ft, n=n, seed=seed,
+        result = check_kinematics(robot, T_flange_tool, n=n, seed=seed,
                                   on_step=lambda msg: status.update(f"kinematics check: {msg} …"))
     for note in result.notes:
         warn(note)
-    if as_json:
-        emit_json(result.to_dict(), output)
-    else:
-        pairs = []
-        for r in result.rows:
-            if (r.a, r.b) not in pairs:
-                pairs.append((r.a, r.b))
-        cells = {(r.quantity, r.a, r.b): r for r in result.rows}
-        short = {"numpy": "np", "pinocchio": "pin", "symbolic": "sym", "finite differences": "FD"}
-        label = dict(zip([q for q, _ in QUANTITIES],
-                         ["p flange", "R flange", "p tool", "R tool", "Jg0", "Jg6", "J tool",
-                          "J analytic"]))
-        tol = result.tolerances
-        cols = ["quantity", *[f"{short[a]}–{short[b]}" for a, b in pairs], "tol"]
-        rows = []
-        for qty, unit in QUANTITIES:
-            row = [label[qty]]
-            for a, b in pairs:
-                c = cells.get((qty, a, b))
-                if c is None:
-                    row.append("–")
-                else:
-                    txt = _sci(c.max_deviation)
-                    row.append(txt if c.ok else f"[red]{txt} ✗[/red]")
-            if unit == "mm":
-                row.append(_sci(tol.fk_position_mm, 0))
-            elif unit == "1":
-                row.append(_sci(tol.fk_rotation, 0))
-            else:
-                row.append(f"{_sci(tol.jacobian_methods, 0)} / FD {_sci(tol.jacobian_fd, 0)}")
-            rows.append(row)
-        verdict = "PASS" if result.passed else "FAIL"  # make_table escapes titles: no markup
-        title = (f"{result.robot}: largest deviations at {result.n} configurations "
-                 f"(seed {result.seed}) — {verdict} in {result.seconds:.2f} s")
-        caption = (f"TRF {','.join(f'{v:g}' for v in result.trf_mm_deg)} (mm, deg). Max |difference| "
-                   "of any entry: p in mm, R entries, Jacobian linear rows mm/rad and angular "
-                   f"rows rad/rad. tol: between methods / against FD (h = {tol.fd_step_rad:g} rad).")
-        from rich import box
-
-        # markup=True so that failing cells are red (every cell is a number, "–" or a label)
-        table = make_table(title, cols, rows, markup=True, box=box.SIMPLE_HEAD,
-                           caption=caption, caption_justify="left")
-        for col in table.columns:
-            col.no_wrap = True
-        if output:
-            write_output(output, _plain(table, width=100))
-        else:
-            _print_wide(table)
+    deliver(output, as_json, result.to_dict(), lambda: _print_wide(_check_table(result)))
     if not result.passed:
         worst = max(result.failures(), key=lambda r: r.max_deviation / r.tolerance)
         q = ",".join(f"{v:.3f}" for v in worst.worst_q_deg)
@@ -352,3 +294,50 @@ def check_cmd(n, seed, robot_model, trf, as_json, output):
             f"kinematics check failed: {worst.quantity}, {worst.a} vs {worst.b}: "
             f"{worst.max_deviation:.3g} > {worst.tolerance:g} {worst.unit} at q = {q} deg"
         )
+
+
+def _check_table(result):
+    from dentical.kinematics.check import QUANTITIES
+
+    pairs = []
+    for r in result.rows:
+        if (r.a, r.b) not in pairs:
+            pairs.append((r.a, r.b))
+    cells = {(r.quantity, r.a, r.b): r for r in result.rows}
+    short = {"numpy": "np", "pinocchio": "pin", "symbolic": "sym", "finite differences": "FD"}
+    label = dict(zip([q for q, _ in QUANTITIES],
+                     ["p flange", "R flange", "p tool", "R tool", "Jg0", "Jg6", "J tool",
+                      "J analytic"]))
+    tol = result.tolerances
+    cols = ["quantity", *[f"{short[a]}–{short[b]}" for a, b in pairs], "tol"]
+    rows = []
+    for qty, unit in QUANTITIES:
+        row = [label[qty]]
+        for a, b in pairs:
+            c = cells.get((qty, a, b))
+            if c is None:
+                row.append("–")
+            else:
+                txt = _sci(c.max_deviation)
+                row.append(txt if c.ok else f"[red]{txt} ✗[/red]")
+        if unit == "mm":
+            row.append(_sci(tol.fk_position_mm, 0))
+        elif unit == "1":
+            row.append(_sci(tol.fk_rotation, 0))
+        else:
+            row.append(f"{_sci(tol.jacobian_methods, 0)} / FD {_sci(tol.jacobian_fd, 0)}")
+        rows.append(row)
+    verdict = "PASS" if result.passed else "FAIL"  # make_table escapes titles: no markup
+    title = (f"{result.robot}: largest deviations at {result.n} configurations "
+             f"(seed {result.seed}) — {verdict} in {result.seconds:.2f} s")
+    caption = (f"TRF {','.join(f'{v:g}' for v in result.trf_mm_deg)} (mm, deg). Max |difference| "
+               "of any entry: p in mm, R entries, Jacobian linear rows mm/rad and angular "
+               f"rows rad/rad. tol: between methods / against FD (h = {tol.fd_step_rad:g} rad).")
+    from rich import box
+
+    # markup=True so that failing cells are red (every cell is a number, "–" or a label)
+    table = make_table(title, cols, rows, markup=True, box=box.SIMPLE_HEAD,
+                       caption=caption, caption_justify="left")
+    for col in table.columns:
+        col.no_wrap = True
+    return table

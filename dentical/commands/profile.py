@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import click
 
-from dentical.commands._common import console, emit_json, json_option
+from dentical.commands._common import emit_json, json_option
 
 
 @click.group("profile")
@@ -16,32 +16,26 @@ def profile() -> None:
 @click.argument("path", type=click.Path(dir_okay=False))
 @json_option
 def show(path, as_json):
-    """Print every section of the profile PATH."""
+    """Check the profile PATH and print it as TOML (values in the units their keys name).
+
+    --json prints the same values as JSON. A profile with a bad key is refused, naming it.
+    """
+    import sys
+
     from dentical.io.profile import load_profile
 
-    data = load_profile(path, must_exist=True)
+    prof = load_profile(path, must_exist=True)
     if as_json:
-        emit_json(data)
+        emit_json(prof.data)
         return
-    from rich.markup import escape
-    from rich.tree import Tree
+    from pathlib import Path
 
-    tree = Tree(f"[bold]{escape(str(path))}[/bold]")
+    text = Path(path).read_text(encoding="utf-8-sig")
+    if sys.stdout.isatty():
+        from rich.syntax import Syntax
 
-    def add(node, table, prefix=""):
-        for k, v in table.items():
-            if isinstance(v, dict):
-                add(node.add(f"[bold]{escape('[' + prefix + k + ']')}[/bold]"), v, prefix + k + ".")
-            else:
-                node.add(escape(f"{k} = {_short(v)}"))
+        from dentical.commands._common import console
 
-    add(tree, data)
-    console().print(tree)
-
-
-def _short(v) -> str:
-    if isinstance(v, float):
-        return f"{v:.6g}"
-    if isinstance(v, list):
-        return "[" + ", ".join(_short(x) for x in v) + "]"
-    return repr(v) if isinstance(v, str) else str(v)
+        console().print(Syntax(text, "toml", theme="ansi_dark", background_color="default"))
+    else:
+        sys.stdout.write(text if text.endswith("\n") else text + "\n")

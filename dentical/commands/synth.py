@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import click
 
-from dentical.cli import LazyGroup
+from dentical.commands._lazy import LazyGroup
 
 SYNTH_COMMANDS = {
     "tcp": ("dentical.commands.synth_tcp:synth_tcp", "Touch poses of one point (TCP and axis data)."),

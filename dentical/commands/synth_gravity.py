@@ -4,19 +4,26 @@ from __future__ import annotations
 
 import click
 
-from dentical.commands._common import check_output_path, console, emit_json, json_option, make_table
+from dentical.commands._common import (
+    SEED,
+    check_output_path,
+    console,
+    emit_json,
+    json_option,
+    make_table,
+)
 
 
 @click.command("gravity")
 @click.option("-o", "--output", type=click.Path(dir_okay=False), required=True,
               help="CSV to write (atomically): pose,t_s,j1..j6,fx,fy,fz,tx_Nmm,ty_Nmm,tz_Nmm.")
-@click.option("--seed", type=int, default=1, show_default=True, help="Noise seed.")
+@click.option("--seed", type=SEED, default=1, show_default=True, help="Noise seed.")
 @click.option("--poses", type=click.IntRange(4, 100), default=16, show_default=True,
               help="Poses, planned as gravity-plan would.")
-@click.option("--plan-seed", type=int, default=0, show_default=True, help="gravity-plan seed.")
-@click.option("--passes", type=click.IntRange(min=1), default=1, show_default=True,
+@click.option("--plan-seed", type=SEED, default=0, show_default=True, help="gravity-plan seed.")
+@click.option("--passes", type=click.IntRange(1, 1000), default=1, show_default=True,
               help="Times round the poses (revisits separate drift from pose effects).")
-@click.option("--rows-per-pose", type=click.IntRange(min=1), default=1, show_default=True,
+@click.option("--rows-per-pose", type=click.IntRange(1, 10_000), default=1, show_default=True,
               help="Consecutive averaged samples per visit.")
 @click.option("--drift", is_flag=True, help="Add a linear bias drift (3,-2,4 mN/min).")
 @click.option("--ideal", is_flag=True,

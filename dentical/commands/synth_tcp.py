@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import click
 
-from dentical.commands._common import console, emit_json, json_option, make_table
+from dentical.commands._common import SEED, console, emit_json, json_option, make_table
 
 #: file name → (set key, columns, description)
 FILES = {
@@ -15,10 +15,6 @@ FILES = {
     "tcp_xlong_12.csv": ("xlong_12", "pose", "12 varied poses, extra-long (31 mm) file"),
     "tcp_outliers_12.csv": ("outliers_12", "pose", "12 poses, long file, 4 touches slipped 1–3 mm"),
 }
-
-
-def _num(v: float) -> str:
-    return f"{round(float(v), 6) + 0.0:.6f}"
 
 
 def build_files(seed: int, sigma_mm: float) -> dict[str, str]:
@@ -35,6 +31,7 @@ def build_files(seed: int, sigma_mm: float) -> dict[str, str]:
         axis_direction,
         sample_sets,
     )
+    from dentical.io.csvio import format_csv
     from dentical.kinematics.rotations import pose_from_transform
 
     sets = sample_sets(seed=seed, sigma=sigma_mm * 1e-3)
@@ -52,8 +49,9 @@ def build_files(seed: int, sigma_mm: float) -> dict[str, str]:
             lines.append("# joint angles GetJoints (deg)")
             lines.append("j1,j2,j3,j4,j5,j6")
             vals = np.degrees(s.q)
-        lines += [",".join(_num(v) for v in row) for row in vals]
-        out[name] = "\n".join(lines) + "\n"
+        header = lines.pop().split(",")
+        out[name] = "\n".join(lines) + "\n" + format_csv(header, vals, "%.6f",
+                                                         negative_zeros=False)
     d = axis_direction(np.radians(TRUE_ALPHA_DEG), np.radians(TRUE_BETA_DEG))
     truth = {
         "seed": seed,
@@ -110,7 +108,7 @@ def build_files(seed: int, sigma_mm: float) -> dict[str, str]:
 
 @click.command("tcp")
 @click.argument("directory", metavar="DIR", type=click.Path(file_okay=False))
-@click.option("--seed", type=int, default=2026, show_default=True, help="Random seed.")
+@click.option("--seed", type=SEED, default=2026, show_default=True, help="Random seed.")
 @click.option("--sigma-mm", type=float, default=0.03, show_default=True,
               help="Touch noise per axis (mm).")
 @json_option
@@ -127,8 +125,6 @@ def synth_tcp(directory, seed, sigma_mm, as_json):
 
     if not (math.isfinite(sigma_mm) and 0 <= sigma_mm <= 5):
         raise InputError(f"--sigma-mm {sigma_mm}: expected 0 to 5 mm")
-    if seed < 0:
-        raise InputError(f"--seed {seed}: must be non-negative")
     files = build_files(seed, sigma_mm)
     out = Path(directory)
     for name, text in files.items():

@@ -7,9 +7,10 @@ import re
 import click
 
 from dentical.commands._common import (
-    check_output_path,
+    check_outputs,
     console,
-    emit_json,
+    deliver,
+    finite_option,
     fmt,
     json_option,
     make_table,
@@ -21,60 +22,11 @@ from dentical.commands._common import (
 _NAME_RE = re.compile(r"^[A-Za-z0-9_-]+$")
 
 
-def settrf_line(values_mm_deg) -> str:
-    """``SetTrf(x,y,z,α,β,γ)`` with µm and millidegree resolution, ready to paste."""
-    parts = []
-    for i, v in enumerate(values_mm_deg):
-        s = f"{round(float(v), 3) + 0.0:.3f}"
-        parts.append("0" if i >= 3 and s == "0.000" else s)
-    return "SetTrf(" + ",".join(parts) + ")"
-
-
-def solve_tcp_file(source: str, *, robust: bool = False, force: bool = False,
-                   threshold_mm: float | None = None, robot_model: str | None = None):
-    """Read a pose or joints CSV and solve its TCP. Returns ``(table, TcpResult)``.
-
-    Geometry refusals are prefixed with the file name.
-    """
-    from dentical.calibration.tcp import solve_tcp
-    from dentical.errors import GeometryError
-    from dentical.io.csvio import read_table
-    from dentical.kinematics.poses import T_base_flange_from_table
-    from dentical.kinematics.robot import load_robot_model
-
-    table = read_table(source, one_of=("pose", "joints"))
-    robot = load_robot_model(robot_model) if not table.has("pose") else None
-    T = T_base_flange_from_table(table, robot)
-    try:
-        res = solve_tcp(
-            T, robust=robust, force=force,
-            threshold=None if threshold_mm is None else threshold_mm * 1e-3,
-            where=[f"line {int(n)}" for n in table.lines],
-        )
-    except GeometryError as exc:
-        raise GeometryError(f"{table.source}: {exc}{_radians_hint(table, str(exc))}") from None
-    return table, res
-
-
-def _radians_hint(table, message: str) -> str:
-    """A hint when a spread refusal is probably radians read as degrees (all angles ≤ π)."""
-    import math
-
-    import numpy as np
-
-    if "orientation spread" not in message or not table.has("pose"):
-        return ""
-    if any(table.units.get(c) != "deg" for c in ("alpha", "beta", "gamma")):
-        return ""
-    if float(np.max(np.abs(np.degrees(table.poses()[:, 3:])))) > math.pi + 1e-9:
-        return ""
-    return ("; every angle is within ±3.15: if they are radians, name the columns "
-            "alpha_rad,beta_rad,gamma_rad")
-
-
 def tcp_json(res) -> dict:
     """The ``--json`` document: keys exactly as documented (mm, deg)."""
     import numpy as np
+
+    from dentical.kinematics.api import settrf_line
 
     return {
         "tcp": res.tcp * 1e3,
@@ -92,20 +44,14 @@ def tcp_json(res) -> dict:
     }
 
 
-def tcp_profile_values(res, source: str) -> dict:
-    """``[tcp.<name>]`` of the calibration profile, keys in named units."""
-    return {
-        "tcp_mm": (res.tcp * 1e3).tolist(),
-        "pivot_mm": (res.pivot * 1e3).tolist(),
-        "sigma_tcp_mm": (res.sigma_tcp * 1e3).tolist(),
-        "cov_tcp_mm2": (res.cov_tcp * 1e6).tolist(),
-        "rms_mm": res.rms * 1e3,
-        "n_poses": res.n_poses,
-        "n_used": res.n_used,
-        "outliers": [int(i) for i in res.outliers],
-        "robust": bool(res.robust),
-        "source": source,
-    }
+def tcp_entry(res, source: str):
+    """The ``[tcp.<name>]`` profile entry of a result (SI)."""
+    from dentical.io.profile import TcpEntry
+
+    return TcpEntry(tcp=res.tcp, pivot=res.pivot, sigma_tcp=res.sigma_tcp, cov_tcp=res.cov_tcp,
+                    rms=res.rms, n_poses=res.n_poses, n_used=res.n_used,
+                    outliers=tuple(int(i) for i in res.outliers), robust=bool(res.robust),
+                    source=source)
 
 
 def render_plot(res, path: str, title: str) -> None:
@@ -185,6 +131,7 @@ def render_human(res, source: str, lines=None) -> None:
     from rich.markup import escape
 
     from dentical.calibration.tcp import format_direction
+    from dentical.kinematics.api import settrf_line
 
     con = console()
     source = escape(source)  # a file name like "run[2].csv" is not rich markup
@@ -231,48 +178,55 @@ def render_human(res, source: str, lines=None) -> None:
               help="Draw per-pose residuals and tip points around the pivot.")
 @robot_model_option
 @json_option
-@output_option
+@output_option()
 def tcp(poses, robust, force, threshold_mm, profile, name, plot, robot_model, as_json, output):
     """Tool-centre point from N touches of one fixed point.
 
     POSES.csv holds flange poses x,y,z,alpha,beta,gamma (mm, deg; GetPose recorded with TRF
     and WRF at zero) or joints j1..j6 (deg, FK of the robot model). '-' reads stdin.
     Prints the tip in the flange frame, its 1σ, the quality figures and the SetTrf line.
-    -o writes the JSON result to a file.
+    -o FILE also writes the JSON result; --profile stores it as [tcp.NAME].
     """
-    from dentical.errors import InputError
+    from dentical.errors import Advice, InputError
 
     if not _NAME_RE.match(name):
         raise InputError(f"--name {name!r}: use letters, digits, '_' or '-'")
+    finite_option("--threshold", threshold_mm, 1e-6, 1e3, "mm")
     if threshold_mm is not None and not threshold_mm > 0:
-        raise InputError(f"--threshold {threshold_mm}: must be a positive distance in mm")
-    if output == "-":  # '-o -' is the JSON on standard output, not JSON and a table
-        output, as_json = None, True
-    for path in (output, plot, profile):
-        check_output_path(path)
+        raise InputError(f"--threshold {threshold_mm:g}: must be a positive distance in mm")
+    check_outputs({"-o": output, "--plot": plot, "--profile": profile}, inputs=[poses])
+    prior = None
     if profile:  # a broken profile is refused before any work or output, not after
         from dentical.io.profile import load_profile
 
-        load_profile(profile)
-    table, res = solve_tcp_file(poses, robust=robust, force=force, threshold_mm=threshold_mm,
-                                robot_model=robot_model)
+        prior = load_profile(profile)
+    from dentical.calibration.sources import solve_tcp_file
+
+    notes: list[str] = []
+    table, res = solve_tcp_file(poses, robust=robust, force=force, robot_model=robot_model,
+                                threshold=None if threshold_mm is None else threshold_mm * 1e-3,
+                                notes=notes)
+    for n in notes:
+        warn(n)
     for w in res.warnings:
-        warn(f"{table.source}: {w}")
+        warn(Advice.where(table.source, w))
     doc = tcp_json(res)
     # the plot first: it is the step most likely to fail, and then nothing else is written
     if plot:
         render_plot(res, plot, f"dentical tcp {table.source}: {res.verdict()}")
-    if output:
-        emit_json(doc, output)
     if profile:
         from dentical.io.profile import update_profile
 
-        update_profile(profile, f"tcp.{name}", tcp_profile_values(res, table.source))
-    if as_json:
-        if not output:
-            emit_json(doc)
-        return
-    render_human(res, table.source, table.lines)
-    for label, path in (("result", output), ("profile", profile), ("plot", plot)):
-        if path:
-            console().print(f"wrote {label}: {path}", markup=False)
+        update_profile(profile, tcp_entry(res, table.source), name=name)
+        if name == "default":
+            again = " (replacing the previous one)" if "default" in prior.tcp else ""
+            warn(f"stored as [tcp.default] in {profile}{again}; `dentical axis --profile` reads "
+                 "[tcp.long] and [tcp.short]: store each file's tip with --name long|short")
+
+    def render():
+        render_human(res, table.source, table.lines)
+        for label, path in (("result", output), ("profile", profile), ("plot", plot)):
+            if path:
+                console().print(f"wrote {label}: {path}", markup=False)
+
+    deliver(output, as_json, doc, render)

@@ -1,19 +1,56 @@
-"""One CSV reader for poses, joints and wrenches, unit-aware; one atomic CSV writer.
+"""One CSV reader for poses, joints, wrenches and run logs, unit-aware; one atomic CSV writer.
 
 Headers use Mecademic names in mm and degrees (``x,y,z,alpha,beta,gamma``; ``j1..j6``) and ATI
 names in N and N·m (``fx,fy,fz,tx,ty,tz``). A unit suffix overrides the default: ``x_m``,
-``alpha_rad``, ``fx_N``, ``tz_Nmm`` (also written ``tz [Nmm]``). Values come back in SI.
-Columns the reader does not know are kept as text in :attr:`Table.extra`.
+``alpha_rad``, ``fx_N``, ``tz_Nmm`` (also written ``tz [Nmm]``, ``tz_N*mm``). Values come back
+in SI. Columns the reader does not know are kept as text in :attr:`Table.extra`.
+
+Reading
+-------
+Files and standard input are UTF-8 (a BOM is dropped), with ``\\n`` or ``\\r\\n`` line ends;
+blank lines and lines starting with ``#`` are skipped; the delimiter is a comma, or a semicolon
+or tab when the header has no comma.
+
+There are two paths to one result. The fast path hands the data lines to numpy's C parser
+(:func:`numpy.loadtxt`) in one call and checks every value with array operations. The reference
+path reads line by line with :mod:`csv` and :func:`float`. The fast path only answers when it
+can vouch for the file (plain ASCII data lines without quotes or control characters, every cell
+a number numpy parses, every line with the header's number of fields); otherwise, and to name
+the file, line and column of a bad cell, the reference path runs. Both give the same values,
+line numbers and messages.
+
+Plausibility bounds
+-------------------
+A cell beyond its quantity's bound (:data:`dentical.io.units.PLAUSIBLE_MAX_SI`, compared in SI
+after the unit conversion) is refused with its line and column, as an input mistake, before it
+can reach a solver:
+
+========  ======================  =====================================================
+length    \\|x\\| ≤ 1e3 m           the Meca500 reaches 0.33 m
+angle     \\|a\\| ≤ 1e5 deg         as ``dentical.kinematics.api.MAX_ABS_JOINT_DEG``
+force     \\|f\\| ≤ 1e5 N           a Mini40 measures up to 240 N
+torque    \\|t\\| ≤ 1e4 N·m         a Mini40 measures a few N·m
+time      \\|t\\| ≤ 1e10 s          317 years: a Unix time in s passes, one in ms does not
+========  ======================  =====================================================
+
+Writing
+-------
+:func:`write_csv` (and :func:`format_csv` for the text) formats a whole array with one
+printf-style ``%`` per block of rows and writes it atomically.
 """
 
 from __future__ import annotations
 
+import codecs
 import csv
 import io
 import math
+import os
 import re
+import stat
 import sys
-from collections.abc import Iterable, Sequence
+import warnings
+from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -21,7 +58,7 @@ import numpy as np
 
 from dentical.errors import InputError
 from dentical.io.atomic import atomic_open
-from dentical.io.units import DEFAULT_UNIT, UNIT_FACTORS
+from dentical.io.units import DEFAULT_UNIT, PLAUSIBLE_MAX_SI, UNIT_FACTORS, UNIT_SYMBOL
 
 POSE_COLUMNS = ("x", "y", "z", "alpha", "beta", "gamma")
 JOINT_COLUMNS = ("j1", "j2", "j3", "j4", "j5", "j6")
@@ -55,11 +92,13 @@ ALIASES: dict[str, str] = {
     "time": "t", "timestamp": "t",
 }
 
-# "name", "name_unit", "name unit", "name [unit]" or "name (unit)"
+# "name", "name_unit", "name unit", "name [unit]" or "name (unit)"; a unit is letters with
+# "·", ".", "*" (N·mm, N.mm, N*mm) or a micro sign (refused below, with a hint)
 _HEADER_RE = re.compile(
     r"^\s*([A-Za-z][A-Za-z0-9]*?)\s*"
-    r"(?:[_\s]\s*([A-Za-z·.]+)|\[\s*([^\]]+)\]|\(\s*([^)]+)\))?\s*$"
+    r"(?:[_\s]\s*([A-Za-zµμ·.*]+)|\[\s*([^\]]+)\]|\(\s*([^)]+)\))?\s*$"
 )
+_DECIMAL_COMMA_RE = re.compile(r"[+-]?\d*,\d+(?:[eE][+-]?\d+)?")
 
 
 @dataclass(frozen=True)
@@ -76,15 +115,15 @@ class Table:
         1-based line number in the file of each data row, for messages.
     units : dict of str to str
         Unit each known column was given in, as read from the header.
-    extra : dict of str to list of str
-        Columns the reader does not interpret, as text.
+    extra : mapping of str to list of str
+        Columns the reader does not interpret, as text (split out of the file on first use).
     """
 
     source: str
     columns: dict[str, np.ndarray]
     lines: np.ndarray
     units: dict[str, str] = field(default_factory=dict)
-    extra: dict[str, list[str]] = field(default_factory=dict)
+    extra: Mapping[str, list[str]] = field(default_factory=dict)
 
     def __len__(self) -> int:
         return len(self.lines)
@@ -123,13 +162,48 @@ class Table:
         return f"{self.source}: line {int(self.lines[i])}"
 
 
+class _LazyText(Mapping):
+    """Text columns, split out of the data lines the first time one is looked at.
+
+    The fast path parses only numbers; a run log's unknown columns are rarely read as text,
+    so their text is not built unless asked for.
+    """
+
+    def __init__(self, names: Sequence[str], load: Callable[[], dict[str, list[str]]]):
+        self._names = tuple(names)
+        self._load: Callable[[], dict[str, list[str]]] | None = load
+        self._data: dict[str, list[str]] | None = None
+
+    def _columns(self) -> dict[str, list[str]]:
+        if self._data is None:
+            assert self._load is not None
+            self._data, self._load = self._load(), None
+        return self._data
+
+    def __getitem__(self, key: str) -> list[str]:
+        return self._columns()[key]
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(self._names)
+
+    def __len__(self) -> int:
+        return len(self._names)
+
+    def __contains__(self, key: object) -> bool:
+        return key in self._names
+
+    def __repr__(self) -> str:
+        return repr(self._columns())
+
+
 def parse_header(name: str) -> tuple[str | None, str | None]:
     """Split a header into (canonical column, unit) or (None, None) if not a known quantity.
 
     Raises
     ------
     InputError
-        A known column with a unit that does not fit its quantity (``x_deg``).
+        A known column with a unit that does not fit its quantity (``x_deg``) or that is not
+        a unit at all (``x_km``).
     """
     m = _HEADER_RE.match(name)
     if not m:
@@ -146,27 +220,178 @@ def parse_header(name: str) -> tuple[str | None, str | None]:
     key = unit.lower().replace("·", "").replace(".", "").replace("*", "")
     if key not in UNIT_FACTORS[quantity]:
         known = ", ".join(UNIT_FACTORS[quantity])
-        raise InputError(
-            f"column {name.strip()!r}: unit {unit!r} is not {'an' if quantity[0] in 'aeiou' else 'a'} "
-            f"{quantity} unit (use one of {known})"
-        )
+        if any(key in units for units in UNIT_FACTORS.values()):
+            raise InputError(
+                f"column {name.strip()!r}: unit {unit!r} is not "
+                f"{'an' if quantity[0] in 'aeiou' else 'a'} {quantity} unit (use one of {known})"
+            )
+        hint = "; write µ as u" if ("µ" in unit or "μ" in unit) else ""
+        raise InputError(f"column {name.strip()!r}: unknown unit {unit!r} "
+                         f"(known {quantity} units: {known}{hint})")
     return canon, key
 
 
-def _open_text(source: str | Path) -> tuple[str, str]:
+# --------------------------------------------------------------------------------------------
+# reading: the source
+
+
+@dataclass
+class _Source:
+    name: str  # for messages
+    data: bytes  # the file, without a UTF-8 BOM
+    path: str | None = None  # a regular file numpy may read again by name
+    stamp: tuple | None = None  # its (device, inode, size, mtime) when read
+
+
+def _read_source(source: str | Path) -> _Source:
     if str(source) == "-":
-        return "<stdin>", sys.stdin.read()
-    path = Path(source)
+        stream = sys.stdin
+        buffer = getattr(stream, "buffer", None)
+        raw = buffer.read() if buffer is not None else stream.read()
+        if isinstance(raw, str):  # a text stream without bytes underneath (tests, IDEs)
+            try:
+                raw = raw.encode("utf-8", "surrogateescape")
+            except UnicodeEncodeError:
+                raise InputError("<stdin>: not UTF-8 text; send the CSV as UTF-8") from None
+        return _Source("<stdin>", _strip_bom("<stdin>", raw))
+    name = str(source)
     try:
-        return str(source), path.read_text(encoding="utf-8-sig")
+        with open(source, "rb") as fh:
+            st = os.fstat(fh.fileno())
+            raw = fh.read()
     except FileNotFoundError:
-        raise InputError(f"{source}: no such file") from None
+        raise InputError(f"{name}: no such file") from None
     except IsADirectoryError:
-        raise InputError(f"{source}: is a directory, expected a CSV file") from None
-    except UnicodeDecodeError as exc:
-        raise InputError(f"{source}: not a text file ({exc.reason} at byte {exc.start})") from None
+        raise InputError(f"{name}: is a directory, expected a CSV file") from None
     except OSError as exc:
-        raise InputError(f"{source}: cannot read ({exc.strerror})") from None
+        raise InputError(f"{name}: cannot read ({exc.strerror})") from None
+    if stat.S_ISDIR(st.st_mode):  # some systems open a directory without complaint
+        raise InputError(f"{name}: is a directory, expected a CSV file")
+    regular = stat.S_ISREG(st.st_mode)
+    return _Source(name, _strip_bom(name, raw), path=name if regular else None,
+                   stamp=_stamp(st) if regular else None)
+
+
+def _stamp(st: os.stat_result) -> tuple:
+    return (st.st_dev, st.st_ino, st.st_size, st.st_mtime_ns)
+
+
+def _stamp_of(path: str) -> tuple | None:
+    try:
+        return _stamp(os.stat(path))
+    except OSError:
+        return None
+
+
+def _strip_bom(name: str, raw: bytes) -> bytes:
+    if raw.startswith(codecs.BOM_UTF8):
+        return raw[len(codecs.BOM_UTF8):]
+    if raw.startswith((codecs.BOM_UTF16_LE, codecs.BOM_UTF16_BE)):
+        raise InputError(f"{name}: UTF-16 text, expected UTF-8 (save the CSV as UTF-8)")
+    return raw
+
+
+def _decode(name: str, data: bytes) -> str:
+    """The text of a UTF-8 file; one line naming the first bad byte otherwise."""
+    try:
+        return data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        line = data.count(b"\n", 0, exc.start) + 1
+        raise InputError(f"{name}: line {line}: not UTF-8 text (byte 0x{data[exc.start]:02x}: "
+                         f"{exc.reason}); save the CSV as UTF-8") from None
+
+
+def _delimiter(header_line: str) -> str:
+    if "," in header_line:
+        return ","
+    return ";" if ";" in header_line else ("\t" if "\t" in header_line else ",")
+
+
+# --------------------------------------------------------------------------------------------
+# reading: the header, shared by both paths
+
+
+@dataclass
+class _Layout:
+    header: list[str]  # stripped header cells
+    canon_of: list[str | None]  # canonical column of each, None for an unknown one
+    units: dict[str, str]  # canonical column -> unit key, in header order
+    delimiter: str
+
+    @property
+    def numeric(self) -> list[int]:
+        """0-based indices of the known (numeric) columns, in file order."""
+        return [i for i, c in enumerate(self.canon_of) if c is not None]
+
+    @property
+    def extra_names(self) -> list[str]:
+        return list(dict.fromkeys(h for h, c in zip(self.header, self.canon_of) if c is None and h))
+
+    def factor(self, canon: str) -> float:
+        return UNIT_FACTORS[QUANTITY[canon]][self.units[canon]]
+
+
+def _layout(name: str, header_lineno: int, header_line: str, cells: list[str],
+            delimiter: str, require: Sequence[str], one_of: Sequence[str]) -> _Layout:
+    header = [h.strip() for h in cells]
+    canon_of: list[str | None] = []
+    units: dict[str, str] = {}
+    for col, h in enumerate(header, start=1):
+        try:
+            canon, unit = parse_header(h)
+        except InputError as exc:
+            raise InputError(f"{name}: line {header_lineno}, column {col}: {exc}") from None
+        if canon is not None:
+            if canon in units:
+                raise InputError(f"{name}: column {canon!r} appears twice in the header")
+            units[canon] = unit
+        canon_of.append(canon)
+
+    if not units:
+        hint = ""
+        if len(header) == 1 and len(header_line.split()) > 1:
+            hint = "; separate the columns with ',', ';' or a tab"
+        raise InputError(
+            f"{name}: no known columns in header {header_line.strip()!r} "
+            f"(expected e.g. {','.join(POSE_COLUMNS)} or {','.join(JOINT_COLUMNS)}{hint})"
+        )
+    for g in require:
+        missing = [c for c in GROUPS[g] if c not in units]
+        if missing:
+            raise InputError(
+                f"{name}: missing column(s) {', '.join(missing)} (need {','.join(GROUPS[g])})"
+            )
+    if one_of and not any(all(c in units for c in GROUPS[g]) for g in one_of):
+        wanted = " or ".join(",".join(GROUPS[g]) for g in one_of)
+        raise InputError(f"{name}: header {header_line.strip()!r} lacks the columns {wanted}")
+    return _Layout(header, canon_of, units, delimiter)
+
+
+def _too_few_rows(name: str, n: int, min_rows: int) -> InputError:
+    return InputError(f"{name}: {n} data row(s), need at least {min_rows}")
+
+
+def _bad_value(name: str, lineno: int, col: int, h: str, canon: str, unit: str,
+               v: float, v_si: float) -> str | None:
+    """The message for a parsed cell that is not finite or not plausible, else None."""
+    if not math.isfinite(v):
+        return f"{name}: line {lineno}, column {col} ({h}): value {v:g} is not finite"
+    quantity = QUANTITY[canon]
+    bound = PLAUSIBLE_MAX_SI[quantity]
+    if abs(v_si) <= bound:
+        return None
+    sym = UNIT_SYMBOL[unit]
+    limit = bound / UNIT_FACTORS[quantity][unit]
+    where = f"column {col}" if h == canon else f"column {col}, {h}"
+    if canon.startswith("j"):  # the style of dentical.kinematics.api.check_joint_magnitudes
+        return (f"{name}: line {lineno}: {canon} = {v:g} {sym} is not a plausible joint angle "
+                f"({where}; |q| ≤ {limit:g} {sym}; joints are in degrees, or suffixed _rad)")
+    return (f"{name}: line {lineno}: {canon} = {v:g} {sym} is not a plausible {quantity} "
+            f"({where}; |{canon}| ≤ {limit:g} {sym})")
+
+
+# --------------------------------------------------------------------------------------------
+# reading
 
 
 def read_table(
@@ -176,7 +401,7 @@ def read_table(
     one_of: Sequence[str] = (),
     min_rows: int = 1,
 ) -> Table:
-    """Read a CSV of poses, joints and/or wrenches into SI arrays.
+    """Read a CSV of poses, joints, wrenches and/or a run log into SI arrays.
 
     Blank lines and lines starting with ``#`` are skipped. The delimiter is a comma (a
     semicolon or tab is detected when the header has no comma).
@@ -184,7 +409,7 @@ def read_table(
     Parameters
     ----------
     source : str or Path
-        File name, or ``"-"`` for standard input.
+        File name, or ``"-"`` for standard input (the same encoding rules).
     require : sequence of str
         Column groups that must all be present (``"pose"``, ``"joints"``, ``"wrench"``).
     one_of : sequence of str
@@ -197,7 +422,241 @@ def read_table(
     InputError
         With the file, line and column of the first problem.
     """
-    name, text = _open_text(source)
+    src = _read_source(source)
+    text = None if src.data.isascii() else _decode(src.name, src.data)  # refuses non-UTF-8
+    head = _find_header(src.data, text)
+    if head is not None:
+        lineno, header_line, body_at, body_chars = head
+        delimiter = _delimiter(header_line)
+        spans = '"' in header_line and len(list(csv.reader([header_line, "0"],
+                                                           delimiter=delimiter))) != 2
+        if not spans:  # (a quote left open in the header swallows the next lines)
+            cells = next(csv.reader([header_line], delimiter=delimiter))
+            layout = _layout(src.name, lineno, header_line, cells, delimiter, require, one_of)
+            ascii_body = text is None or len(text) - body_chars == len(src.data) - body_at
+            if ascii_body:
+                table = _read_fast(src, layout, lineno, body_at, min_rows)
+                if table is not None:
+                    return table
+    if text is None:
+        text = src.data.decode("ascii")
+    return _read_reference(src.name, text, require, one_of, min_rows)
+
+
+def _find_header(data: bytes, text: str | None) -> tuple[int, str, int, int] | None:
+    """The header: (1-based line, its text, byte and character offsets of the next line).
+
+    None if the file has no line that is neither blank nor a comment. Only the beginning of
+    a long file is split into lines.
+    """
+    total = len(data) if text is None else len(text)
+    n = 1 << 16
+    while True:
+        complete = n >= total
+        prefix = data[:n].decode("ascii") if text is None else text[:n]
+        pos = 0
+        for k, line in enumerate(prefix.splitlines(keepends=True), start=1):
+            end = pos + len(line)
+            if not complete and end >= len(prefix):
+                break  # the line may go on past the prefix (or its "\r" be followed by "\n")
+            if line.strip() and not line.lstrip().startswith("#"):
+                body_at = end if text is None else len(text[:end].encode("utf-8"))
+                return k, line.splitlines()[0], body_at, end
+            pos = end
+        if complete:
+            return None
+        n *= 4
+
+
+#: bytes that keep a data line off the fast path: quotes (the csv module's to read), line
+#: separators of str.splitlines, NUL, and the separators \x1c..\x1f that numpy strips around a
+#: number while float() refuses them; a '#' may only start a line (a comment), a CR only end one
+_NOT_FAST = bytes([34, 0, 0x0B, 0x0C, 0x1C, 0x1D, 0x1E, 0x1F])
+#: what bytes.translate deletes to leave line ends, '#' and the bytes above: one pass
+_ORDINARY = bytes(sorted(set(range(256)) - set(_NOT_FAST) - {10, 13, ord("#")}))
+
+
+def _read_fast(src: _Source, layout: _Layout, header_lineno: int, body_at: int,
+               min_rows: int) -> Table | None:
+    """The table through numpy's parser, or None when only the reference path can tell.
+
+    The data lines (``src.data[body_at:]``) are ASCII.
+    """
+    data = src.data
+    end = len(data)
+    while end > body_at and data[end - 1] in b"\r\n":
+        end -= 1  # trailing line ends (blank lines after the data)
+    if end == body_at:
+        return None  # no data rows: the reference path says so, cheaply
+    # what is left of the data lines once ordinary bytes are deleted: "\n" (one per line),
+    # "\r", "#" and the bytes of _NOT_FAST
+    rest = data.translate(None, _ORDINARY)
+    rest = rest[len(data[:body_at].translate(None, _ORDINARY)):len(rest) - (len(data) - end)]
+    if rest.translate(None, b"\n\r#"):
+        return None  # a byte of _NOT_FAST
+    if b"\r" in rest and rest.count(b"\r") != data.count(b"\r\n", body_at, end):
+        return None  # a lone CR ends a line for the reference reader only
+    comments = b"#" in rest
+    n_lines = rest.count(b"\n") + 1
+
+    ncols = len(layout.header)
+    numeric = layout.numeric
+    lt = _LineTable(data, body_at, end) if comments else None
+    parse_from: bytes | str
+    if lt is not None:
+        if not lt.comments_start_lines() or not len(lt.data_lines()):
+            return None  # a '#' inside a line (a cell the reference path must name), or no data
+        parse_from = lt.without_comments()
+    elif (src.path is not None and data.count(b"\n", 0, body_at) == header_lineno
+          and data.count(b"\r", 0, body_at) == data.count(b"\r\n", 0, body_at)):
+        parse_from = src.path  # numpy reads a named file faster than a buffer
+    else:
+        parse_from = data[body_at:end]
+
+    a = _numbers(parse_from, layout, header_lineno)
+    if isinstance(parse_from, str) and _stamp_of(parse_from) != src.stamp:
+        # the file changed while numpy read it again (a log still being written): what was
+        # read first is the file
+        a = _numbers(data[body_at:end], layout, header_lineno)
+    if a is None:
+        return None
+    if a.shape[1] > len(numeric):  # every column was a number: keep the known ones
+        a = a[:, numeric]
+    elif len(numeric) < ncols:  # the known columns alone: check every line's field count
+        lt = lt or _LineTable(data, body_at, end)
+        if not lt.fields_are(layout.delimiter, ncols):
+            return None
+
+    n = len(a)
+    if n == 0:
+        return None
+    if lt is None and n != n_lines:
+        lt = _LineTable(data, body_at, end)  # blank lines among the data: find the rows' lines
+    if lt is None:
+        lines = np.arange(header_lineno + 1, header_lineno + 1 + n)
+    else:
+        rows = lt.data_lines()
+        if len(rows) != n:
+            return None
+        lines = rows + (header_lineno + 1)
+    if n < min_rows:
+        raise _too_few_rows(src.name, n, min_rows)
+
+    canon = [layout.canon_of[i] for i in numeric]
+    factors = np.array([layout.factor(c) for c in canon])
+    bounds = np.array([PLAUSIBLE_MAX_SI[QUANTITY[c]] for c in canon])
+    si = np.multiply(a.T, factors[:, None])  # (k, N), one contiguous row per column
+    # every |cell| far enough inside the tightest bound passes the exact test below (nan fails)
+    if not max(-a.min(), a.max()) <= float(np.min(bounds / factors)) * (1 - 1e-9):
+        ok = np.abs(si) <= bounds[:, None]  # the reference's test, cell by cell
+        if not ok.all():
+            r = int(np.argmax(~ok.all(axis=0)))
+            j = int(np.argmax(~ok[:, r]))
+            i = numeric[j]
+            msg = _bad_value(src.name, int(lines[r]), i + 1, layout.header[i], canon[j],
+                             layout.units[canon[j]], float(a[r, j]), float(si[j, r]))
+            if msg is None:  # cannot happen: the same comparison, one cell at a time
+                return None
+            raise InputError(msg)
+
+    extra_names = layout.extra_names
+    extra: Mapping[str, list[str]] = {}
+    if extra_names:
+        extra = _LazyText(extra_names, lambda: _text_columns(data[body_at:end], layout, n))
+    return Table(source=src.name, columns={c: si[j] for j, c in enumerate(canon)},
+                 lines=lines, units=dict(layout.units), extra=extra)
+
+
+def _numbers(source: bytes | str, layout: _Layout, skip: int) -> np.ndarray | None:
+    """Every column if all are numbers, else the known columns alone; None if neither parses.
+
+    In the second case the caller checks the lines' field counts, which numpy does not.
+    """
+    ncols, numeric = len(layout.header), layout.numeric
+    a = _loadtxt(source, layout.delimiter, skip, None)
+    if a is not None and a.shape[1] == ncols:
+        return a
+    if len(numeric) == ncols:
+        return None
+    return _loadtxt(source, layout.delimiter, skip, numeric)
+
+
+def _loadtxt(source: bytes | str, delimiter: str, skip: int,
+             usecols: list[int] | None) -> np.ndarray | None:
+    """numpy's C parser on the data lines (a named file is read past its header)."""
+    named = isinstance(source, str)
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # "input contained no data"
+            return np.loadtxt(
+                source if named else io.BytesIO(source), dtype=float, delimiter=delimiter,
+                comments=None, quotechar=None, usecols=usecols, ndmin=2,
+                skiprows=skip if named else 0, encoding="utf-8",  # a BOM is in a skipped line
+            )
+    except (ValueError, UnicodeError, OSError):
+        return None
+
+
+class _LineTable:
+    """Where each data line starts and ends (``data[start:end]``, ASCII), with array operations."""
+
+    def __init__(self, data: bytes, start: int, end: int):
+        self.b = np.frombuffer(data, np.uint8, count=end - start, offset=start)
+        nl = np.flatnonzero(self.b == 10)
+        self.starts = np.concatenate(([0], nl + 1))
+        self.ends = np.concatenate((nl, [len(self.b)]))  # exclusive, before "\n"
+        length = self.ends - self.starts
+        cr = np.zeros(len(length), bool)
+        cr[length > 0] = self.b[self.ends[length > 0] - 1] == 13
+        self.length = length
+        self.blank = (length - cr) == 0
+        first = np.full(len(length), -1)
+        first[~self.blank] = self.b[self.starts[~self.blank]]
+        self.comment = first == ord("#")
+
+    def comments_start_lines(self) -> bool:
+        """True if every '#' is in a line that starts with '#' (a comment line)."""
+        hashes = np.flatnonzero(self.b == ord("#"))
+        line = np.searchsorted(self.starts, hashes, side="right") - 1
+        return bool(self.comment[line].all())
+
+    def without_comments(self) -> bytes:
+        keep = np.repeat(~self.comment, self.length + 1)[: len(self.b)]
+        return self.b[keep].tobytes()
+
+    def data_lines(self) -> np.ndarray:
+        """0-based indices of the lines that hold data (not blank, not comments)."""
+        return np.flatnonzero(~(self.blank | self.comment))
+
+    def fields_are(self, delimiter: str, ncols: int) -> bool:
+        """True if every data line has ``ncols`` fields."""
+        rows = self.data_lines()
+        d = np.flatnonzero(self.b == ord(delimiter))
+        count = np.searchsorted(d, self.ends[rows]) - np.searchsorted(d, self.starts[rows])
+        return bool(np.all(count == ncols - 1))
+
+
+def _text_columns(body: bytes, layout: _Layout, n: int) -> dict[str, list[str]]:
+    """The unknown columns as stripped text, as the reference path builds them."""
+    rows = [ln.split(layout.delimiter) for ln in body.decode("ascii").splitlines()
+            if ln.strip() and not ln.lstrip().startswith("#")]
+    assert len(rows) == n
+    wanted = [(i, h) for i, (h, c) in enumerate(zip(layout.header, layout.canon_of))
+              if c is None and h]
+    extra: dict[str, list[str]] = {h: [] for _, h in wanted}
+    if len(extra) == len(wanted):
+        for i, h in wanted:
+            extra[h] = [r[i].strip() for r in rows]
+    else:  # repeated names share one list, row by row
+        for r in rows:
+            for i, h in wanted:
+                extra[h].append(r[i].strip())
+    return extra
+
+
+def _read_reference(name: str, text: str, require: Sequence[str], one_of: Sequence[str],
+                    min_rows: int) -> Table:
+    """The line-by-line reader: the reference for values, line numbers and every message."""
     records = [
         (lineno, line)
         for lineno, line in enumerate(text.splitlines(), start=1)
@@ -206,51 +665,23 @@ def read_table(
     if not records:
         raise InputError(f"{name}: empty file, expected a header line and data rows")
     header_line = records[0][1]
-    delimiter = ","
-    if "," not in header_line:
-        delimiter = ";" if ";" in header_line else ("\t" if "\t" in header_line else ",")
-    rows = list(csv.reader([r[1] for r in records], delimiter=delimiter))
-    header = [h.strip() for h in rows[0]]
+    delimiter = _delimiter(header_line)
+    reader = csv.reader([r[1] for r in records], delimiter=delimiter)
+    layout = _layout(name, records[0][0], header_line, next(reader), delimiter, require, one_of)
+    header, canon_of = layout.header, layout.canon_of
 
-    canon_of: list[str | None] = []
-    units: dict[str, str] = {}
-    for col, h in enumerate(header, start=1):
-        try:
-            canon, unit = parse_header(h)
-        except InputError as exc:
-            raise InputError(f"{name}: line {records[0][0]}, column {col}: {exc}") from None
-        if canon is not None:
-            if canon in units:
-                raise InputError(f"{name}: column {canon!r} appears twice in the header")
-            units[canon] = unit
-        canon_of.append(canon)
-
-    if not units:
-        raise InputError(
-            f"{name}: no known columns in header {header_line.strip()!r} "
-            f"(expected e.g. {','.join(POSE_COLUMNS)} or {','.join(JOINT_COLUMNS)})"
-        )
-    for g in require:
-        missing = [c for c in GROUPS[g] if c not in units]
-        if missing:
-            raise InputError(
-                f"{name}: missing column(s) {', '.join(missing)} (need {','.join(GROUPS[g])})"
-            )
-    if one_of and not any(all(c in units for c in GROUPS[g]) for g in one_of):
-        wanted = " or ".join(",".join(GROUPS[g]) for g in one_of)
-        raise InputError(f"{name}: header {header_line.strip()!r} lacks the columns {wanted}")
-
-    data = rows[1:]
+    data = list(reader)
     if len(data) < min_rows:
-        raise InputError(f"{name}: {len(data)} data row(s), need at least {min_rows}")
-    values = {c: np.empty(len(data)) for c in units}
+        raise _too_few_rows(name, len(data), min_rows)
+    values = {c: np.empty(len(data)) for c in layout.units}
     extra: dict[str, list[str]] = {h: [] for h, c in zip(header, canon_of) if c is None and h}
-    factors = {c: UNIT_FACTORS[QUANTITY[c]][u] for c, u in units.items()}
+    factors = {c: layout.factor(c) for c in layout.units}
     for i, row in enumerate(data):
         lineno = records[i + 1][0]
         if len(row) != len(header):
             raise InputError(
                 f"{name}: line {lineno}: {len(row)} field(s), the header has {len(header)}"
+                + _fields_hint(records[i + 1][1], delimiter, len(row), len(header))
             )
         for col, (h, canon, cell) in enumerate(zip(header, canon_of, row), start=1):
             if canon is None:
@@ -262,33 +693,117 @@ def read_table(
             except ValueError:
                 raise InputError(
                     f"{name}: line {lineno}, column {col} ({h}): {cell.strip()!r} is not a number"
+                    + _number_hint(cell)
                 ) from None
-            if not math.isfinite(v):
-                raise InputError(f"{name}: line {lineno}, column {col} ({h}): value {v} is not finite")
-            values[canon][i] = v * factors[canon]
+            v_si = v * factors[canon]
+            msg = _bad_value(name, lineno, col, h, canon, layout.units[canon], v, v_si)
+            if msg:
+                raise InputError(msg)
+            values[canon][i] = v_si
     lines = np.array([r[0] for r in records[1:]], dtype=int)
-    return Table(source=name, columns=values, lines=lines, units=units, extra=extra)
+    return Table(source=name, columns=values, lines=lines, units=dict(layout.units), extra=extra)
 
 
-def format_csv(header: Sequence[str], rows: Iterable[Sequence[float]], fmt: str = "{:.9g}") -> str:
-    """Format numeric rows as CSV text with a header line."""
-    buf = io.StringIO()
-    buf.write(",".join(header) + "\n")
-    for row in rows:
-        buf.write(",".join(fmt.format(v) for v in row) + "\n")
-    return buf.getvalue()
+def _number_hint(cell: str) -> str:
+    if _DECIMAL_COMMA_RE.fullmatch(cell.strip()):
+        return ("; a decimal comma? write 1.5, not 1,5 (export the CSV with '.' as the decimal "
+                "separator)")
+    return ""
+
+
+def _fields_hint(line: str, delimiter: str, n: int, expected: int) -> str:
+    others = [d for d in (",", ";", "\t") if d != delimiter and d in line]
+    if n < expected and others:
+        shown = {"\t": "tabs"}.get(others[0], repr(others[0]))
+        return f" (the header is separated by {delimiter!r}, this line by {shown})"
+    return ""
+
+
+# --------------------------------------------------------------------------------------------
+# writing
+
+_PRINTF_RE = re.compile(r"%[-+ #0]*\d*(?:\.\d+)?[eEfFgGd]")
+_FORMAT_RE = re.compile(r"\{:([+ ]?#?0?\d*(?:\.\d+)?[eEfFgG])\}")
+# the sign of a cell printed as a negative zero ("-0", "-0.000", "-0.00e+00"), at the start of
+# a cell or after its padding
+_ZERO = r"(?=(?:0+\.?0*|\.0+)(?:[eE][+-]?\d+)?(?:[,\n]|$))"
+_NEGATIVE_ZERO_RE = re.compile(r"(?<![^,\n])-" + _ZERO)
+_PADDED_NEGATIVE_ZERO_RE = re.compile(r"(?<= )-" + _ZERO)
+
+
+def _printf(spec: str) -> str:
+    """A printf-style conversion from ``"%.6f"`` or the equivalent ``"{:.6f}"``."""
+    if _PRINTF_RE.fullmatch(spec):
+        return spec
+    m = _FORMAT_RE.fullmatch(spec)
+    if m:
+        return "%" + m.group(1)
+    raise ValueError(f"unsupported CSV number format {spec!r} (use e.g. '%.6f' or '%.9g')")
+
+
+def _csv_chunks(header: Sequence[str], rows: Iterable[Sequence[float]] | np.ndarray,
+                fmt: str | Sequence[str], negative_zeros: bool) -> Iterator[str]:
+    if not isinstance(rows, np.ndarray) and not isinstance(rows, Sequence):
+        rows = list(rows)
+    a = np.asarray(rows, dtype=float)
+    if a.size == 0:
+        a = a.reshape(0, len(header))
+    if a.ndim != 2:
+        raise ValueError(f"CSV rows must be a 2-D array, got shape {a.shape}")
+    specs = [_printf(fmt)] * a.shape[1] if isinstance(fmt, str) else [_printf(f) for f in fmt]
+    if len(specs) != a.shape[1]:
+        raise ValueError(f"{len(specs)} formats for {a.shape[1]} columns")
+    yield ",".join(header) + "\n"
+    line = ",".join(specs) + "\n"
+    step = max(1, 65536 // max(1, a.shape[1]))
+    for i in range(0, len(a), step):
+        block = a[i:i + step]
+        text = (line * len(block)) % tuple(block.ravel().tolist())
+        if not negative_zeros:
+            text = _PADDED_NEGATIVE_ZERO_RE.sub(" ", _NEGATIVE_ZERO_RE.sub("", text))
+        yield text
+
+
+def format_csv(header: Sequence[str], rows: Iterable[Sequence[float]] | np.ndarray,
+               fmt: str | Sequence[str] = "%.9g", *, negative_zeros: bool = True) -> str:
+    """Numeric rows as CSV text with a header line.
+
+    Parameters
+    ----------
+    header : sequence of str
+        Column names, written as they are.
+    rows : array_like, shape (N, k)
+        The numbers.
+    fmt : str or sequence of str
+        One printf-style format (``"%.6f"``; ``"{:.6f}"`` is also understood) for every
+        column, or one per column.
+    negative_zeros : bool
+        False to print a cell that rounds to zero without its minus sign (``0.000``, not
+        ``-0.000``).
+    """
+    return "".join(_csv_chunks(header, rows, fmt, negative_zeros))
 
 
 def write_csv(
     path: str | Path | None,
     header: Sequence[str],
-    rows: Iterable[Sequence[float]],
-    fmt: str = "{:.9g}",
+    rows: Iterable[Sequence[float]] | np.ndarray,
+    fmt: str | Sequence[str] = "%.9g",
+    *,
+    negative_zeros: bool = True,
 ) -> None:
-    """Write CSV atomically to ``path``, or to standard output if ``path`` is None or ``-``."""
-    text = format_csv(header, rows, fmt)
+    """Write CSV atomically to ``path``, or to standard output if ``path`` is None or ``-``.
+
+    The arguments are those of :func:`format_csv`; the text is formatted and written in
+    blocks of rows.
+    """
+    chunks = _csv_chunks(header, rows, fmt, negative_zeros)
     if path is None or str(path) == "-":
-        sys.stdout.write(text)
+        for chunk in chunks:
+            sys.stdout.write(chunk)
         return
+    first = next(chunks)  # bad arguments raise before the file is touched
     with atomic_open(path, "w", encoding="utf-8", newline="") as fh:
-        fh.write(text)
+        fh.write(first)
+        for chunk in chunks:
+            fh.write(chunk)

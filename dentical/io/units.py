@@ -21,6 +21,34 @@ UNIT_FACTORS: dict[str, dict[str, float]] = {
     "mass": {"kg": 1.0, "g": 1e-3},
 }
 
+#: how messages print a unit key of ``UNIT_FACTORS``
+UNIT_SYMBOL: dict[str, str] = {
+    "m": "m", "mm": "mm", "um": "µm", "cm": "cm",
+    "rad": "rad", "deg": "deg",
+    "n": "N", "mn": "mN",
+    "nm": "N·m", "nmm": "N·mm", "mnm": "mN·m", "ncm": "N·cm",
+    "s": "s", "ms": "ms", "us": "µs",
+    "kg": "kg", "g": "g",
+}
+
+#: |angle| (deg) beyond which an input angle is refused as a mistake (usually a unit slip)
+#: rather than computed: ≈ 280 turns, far above every Meca500 limit, leaving room for J6's
+#: multi-turn range. The same bound as ``dentical.kinematics.api.MAX_ABS_JOINT_DEG``.
+MAX_ABS_ANGLE_DEG = 1e5
+
+#: quantity -> largest plausible |value| in SI; the CSV reader refuses a cell beyond it with
+#: its line and column, so that ``fx = 1e308`` never reaches a solver. Each bound sits orders
+#: of magnitude above what a Meca500 cell can hold (0.33 m reach, a ±240 N F/T sensor), so it
+#: only catches mistakes: a unit slip, a garbled cell, a timestamp in ms labelled as seconds.
+PLAUSIBLE_MAX_SI: dict[str, float] = {
+    "length": 1e3,  # m
+    "angle": MAX_ABS_ANGLE_DEG * DEG,  # rad
+    "force": 1e5,  # N
+    "torque": 1e4,  # N·m
+    "time": 1e10,  # s, ≈ 317 years: a Unix time in s passes, one in ms does not
+    "mass": 1e3,  # kg
+}
+
 #: the unit assumed when a header has no suffix (Mecademic and ATI conventions)
 DEFAULT_UNIT: dict[str, str] = {
     "length": "mm",
@@ -30,24 +58,6 @@ DEFAULT_UNIT: dict[str, str] = {
     "time": "s",
     "mass": "kg",
 }
-
-
-def factor_to_si(quantity: str, unit: str | None = None) -> float:
-    """Factor that converts a value of ``quantity`` given in ``unit`` to SI.
-
-    Parameters
-    ----------
-    quantity : str
-        One of ``UNIT_FACTORS`` (``"length"``, ``"angle"``, ...).
-    unit : str, optional
-        Case-insensitive unit name (``"mm"``, ``"deg"``, ``"Nmm"``); default per quantity.
-    """
-    unit = (unit or DEFAULT_UNIT[quantity]).lower()
-    try:
-        return UNIT_FACTORS[quantity][unit]
-    except KeyError:
-        known = ", ".join(UNIT_FACTORS[quantity])
-        raise KeyError(f"unknown {quantity} unit {unit!r} (known: {known})") from None
 
 
 def pose_si_from_mecademic(pose):

@@ -32,7 +32,7 @@ from dentical.io.units import MM, pose_mecademic_from_si, pose_si_from_mecademic
 from dentical.kinematics.forward import T_base_tool, T_flange_tool_from_trf
 from dentical.kinematics.jacobian import fk_and_jacobian
 from dentical.kinematics.robot import SerialRobot
-from dentical.kinematics.rotations import pose_from_transform, skew
+from dentical.kinematics.rotations import pose_from_transform, rotvec_from_matrix, skew
 
 #: a representative tool (SetTrf, mm and deg) used when none is given, so the tool rows differ
 #: from the flange rows: 120 mm out, off-axis, and tilted about all three axes
@@ -105,19 +105,6 @@ class CheckResult:
         return d
 
 
-def _log_small(R: np.ndarray) -> np.ndarray:
-    """Rotation vector of rotations close to identity (angle ≪ 1), shape (..., 3)."""
-    w = 0.5 * np.stack(
-        [R[..., 2, 1] - R[..., 1, 2], R[..., 0, 2] - R[..., 2, 0], R[..., 1, 0] - R[..., 0, 1]],
-        axis=-1,
-    )
-    s = np.linalg.norm(w, axis=-1, keepdims=True)
-    theta = np.arcsin(np.clip(s, 0.0, 1.0))
-    with np.errstate(invalid="ignore", divide="ignore"):
-        k = np.where(s > 0, theta / s, 1.0)
-    return w * k
-
-
 def fd_jacobian_base(fk: Callable[[np.ndarray], np.ndarray], q: np.ndarray, h: float) -> np.ndarray:
     """Central-difference geometric Jacobian (base axes) of ``fk``: (N, n) → (N, 6, n), SI.
 
@@ -131,7 +118,7 @@ def fd_jacobian_base(fk: Callable[[np.ndarray], np.ndarray], q: np.ndarray, h: f
         Tp, Tm = fk(q + dq), fk(q - dq)
         J[:, :3, i] = (Tp[:, :3, 3] - Tm[:, :3, 3]) / (2 * h)
         dR = Tp[:, :3, :3] @ np.swapaxes(Tm[:, :3, :3], -1, -2)
-        J[:, 3:, i] = _log_small(dR) / (2 * h)
+        J[:, 3:, i] = rotvec_from_matrix(dR) / (2 * h)
     return J
 
 
@@ -141,25 +128,25 @@ def _to_own_axes(J_base: np.ndarray, R: np.ndarray) -> np.ndarray:
     return np.concatenate([Rt @ J_base[:, :3], Rt @ J_base[:, 3:]], axis=1)
 
 
-def _shift_to_tool(J6: np.ndarray, T_ft: np.ndarray) -> np.ndarray:
+def _shift_to_tool(J6: np.ndarray, T_flange_tool: np.ndarray) -> np.ndarray:
     """Flange-axes Jacobian at the flange origin → tool Jacobian at the TRF origin, TRF axes."""
-    R, r = T_ft[:3, :3], T_ft[:3, 3]
+    R, r = T_flange_tool[:3, :3], T_flange_tool[:3, 3]
     v = J6[:, :3] - skew(r) @ J6[:, 3:]  # v_tool = v + ω × r
     return np.concatenate([R.T @ v, R.T @ J6[:, 3:]], axis=1)
 
 
-def _method_results(robot, q, T_ft, methods, notes):
+def _method_results(robot, q, T_flange_tool, methods, notes):
     """Per method: dict of T_flange, T_tool (N, 4, 4) and Jg0, Jg6, J_tool (N, 6, n), SI."""
     out = {}
     if "numpy" in methods:
         Tf, J0 = fk_and_jacobian(robot, q, None, "base")
         _, J6 = fk_and_jacobian(robot, q, None, "flange")
-        Tt, Jt = fk_and_jacobian(robot, q, T_ft, "tool")
+        Tt, Jt = fk_and_jacobian(robot, q, T_flange_tool, "tool")
         out["numpy"] = dict(Tf=Tf, Tt=Tt, J0=J0, J6=J6, Jt=Jt)
     if "pinocchio" in methods:
         from dentical.kinematics.pinocchio_model import PinocchioKinematics
 
-        pk = PinocchioKinematics(robot, T_ft)
+        pk = PinocchioKinematics(robot, T_flange_tool)
         Tf, J0 = pk.batch(q, "flange", "base")
         _, J6 = pk.batch(q, "flange")
         Tt, Jt = pk.batch(q, "tool")
@@ -168,7 +155,8 @@ def _method_results(robot, q, T_ft, methods, notes):
         from dentical.kinematics.symbolic import generated_module
 
         Tf, J0, J6 = generated_module(robot).fk_jacobians(q)
-        out["symbolic"] = dict(Tf=Tf, Tt=Tf @ T_ft, J0=J0, J6=J6, Jt=_shift_to_tool(J6, T_ft))
+        out["symbolic"] = dict(Tf=Tf, Tt=Tf @ T_flange_tool, J0=J0, J6=J6,
+                               Jt=_shift_to_tool(J6, T_flange_tool))
     return out
 
 
@@ -188,12 +176,12 @@ def fd_jacobian_analytic(fk: Callable[[np.ndarray], np.ndarray], q: np.ndarray, 
     return J
 
 
-def _fd_results(robot, q, T_ft, h):
+def _fd_results(robot, q, T_flange_tool, h):
     Tf = T_base_tool(robot, q)
-    Tt = T_base_tool(robot, q, T_ft)
+    Tt = T_base_tool(robot, q, T_flange_tool)
     J0 = fd_jacobian_base(lambda x: T_base_tool(robot, x), q, h)
-    Jt0 = fd_jacobian_base(lambda x: T_base_tool(robot, x, T_ft), q, h)
-    Ja = fd_jacobian_analytic(lambda x: T_base_tool(robot, x, T_ft), q, h)
+    Jt0 = fd_jacobian_base(lambda x: T_base_tool(robot, x, T_flange_tool), q, h)
+    Ja = fd_jacobian_analytic(lambda x: T_base_tool(robot, x, T_flange_tool), q, h)
     return dict(J0=J0, J6=_to_own_axes(J0, Tf[:, :3, :3]), Jt=_to_own_axes(Jt0, Tt[:, :3, :3]),
                 Ja=Ja, beta=pose_from_transform(Tt)[:, 4])
 
@@ -240,12 +228,12 @@ def check_kinematics(
     notes: list[str] = []
     if T_flange_tool is None:
         trf = list(TEST_TRF_MM_DEG)
-        notes.append("no --trf given: tool rows use the test TRF " + ",".join(f"{v:g}" for v in trf))
+        notes.append("no tool given: tool rows use the test TRF " + ",".join(f"{v:g}" for v in trf))
         T_flange_tool = T_flange_tool_from_trf(pose_si_from_mecademic(trf))
     else:
         p = pose_from_transform(np.asarray(T_flange_tool, dtype=float))
         trf = list(pose_mecademic_from_si(p))
-    T_ft = np.asarray(T_flange_tool, dtype=float)
+    T_flange_tool = np.asarray(T_flange_tool, dtype=float)
     methods = tuple(methods)
     if "symbolic" in methods and robot.dh is None:
         methods = tuple(m for m in methods if m != "symbolic")
@@ -253,9 +241,9 @@ def check_kinematics(
     rng = np.random.default_rng(seed)
     q = robot.random_configurations(n, rng)
     step("computing FK and Jacobians (" + ", ".join(methods) + ")")
-    res = _method_results(robot, q, T_ft, methods, notes)
+    res = _method_results(robot, q, T_flange_tool, methods, notes)
     step("finite differences")
-    fd = _fd_results(robot, q, T_ft, tol.fd_step_rad)
+    fd = _fd_results(robot, q, T_flange_tool, tol.fd_step_rad)
     step("comparing")
     rows: list[CheckRow] = []
 
@@ -284,7 +272,7 @@ def check_kinematics(
         # Euler angles themselves, away from the β = ±90° singularity
         ok = np.abs(np.degrees(fd["beta"])) <= ANALYTIC_MAX_BETA_DEG
         if ok.any():
-            _, Ja = fk_and_jacobian(robot, q[ok], T_ft, "analytic")
+            _, Ja = fk_and_jacobian(robot, q[ok], T_flange_tool, "analytic")
             dev = np.zeros(n)
             dev[ok] = _jac_dev(Ja, fd["Ja"][ok])
             add(QUANTITIES[7][0], QUANTITIES[7][1], "numpy", "finite differences", dev,

@@ -1,6 +1,6 @@
 """Forward kinematics in numpy, vectorised over any number of configurations.
 
-Frame names follow REFERENCE.md §2: base (BRF), flange (FRF), tool (TRF). ``T_a_b`` maps
+Frame names follow docs/conventions.md#frames: base (BRF), flange (FRF), tool (TRF). ``T_a_b`` maps
 coordinates in frame b to frame a. Lengths in m, angles in rad.
 """
 
@@ -116,7 +116,11 @@ def T_flange_tool_from_trf(trf: np.ndarray | None) -> np.ndarray:
 
 
 def T_base_tool(robot: SerialRobot, q: np.ndarray, T_flange_tool: np.ndarray | None = None):
-    """Tool frame (TRF) in the base frame, shape (..., 4, 4); ``T_flange_tool`` (4, 4) in m."""
+    """Tool frame (TRF) in the base frame, ``T_base_flange·T_flange_tool``, shape (..., 4, 4).
+
+    ``T_flange_tool`` (4, 4, m) may place any frame fixed to the flange (the F/T sensor, say);
+    None gives the flange itself.
+    """
     T = T_base_flange(robot, q)
     if T_flange_tool is None:
         return T

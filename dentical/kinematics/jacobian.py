@@ -1,7 +1,7 @@
 """Geometric and analytic Jacobians in numpy, vectorised, with singularity measures.
 
 All Jacobians are (..., 6, n) with rows ``[v; ω]``: linear velocity (m/s per rad/s) of the
-frame's origin, then angular velocity. REFERENCE.md §3:
+frame's origin, then angular velocity. docs/kinematics.md#jacobians:
 
 * ``base``  (thesis Jg0): v and ω both in the base frame. Pinocchio LOCAL_WORLD_ALIGNED.
 * ``flange`` (thesis Jg6): ``diag(Rᵀ, Rᵀ)·Jg0`` at the flange origin, both in the FRF.
@@ -18,7 +18,11 @@ import numpy as np
 
 from dentical.kinematics.forward import _as_q, _combine, joint_frames, joint_frames_soa
 from dentical.kinematics.robot import SerialRobot
-from dentical.kinematics.rotations import euler_rate_matrix_inverse, euler_xyz_from_matrix
+from dentical.kinematics.rotations import (
+    angle_between_vectors,
+    euler_rate_matrix_inverse,
+    euler_xyz_from_matrix,
+)
 
 FRAMES = ("base", "flange", "tool", "analytic")
 
@@ -113,26 +117,6 @@ def jacobian(
     return fk_and_jacobian(robot, q, T_flange_tool, frame)[1]
 
 
-def jacobian_base(robot, q, T_flange_tool=None) -> np.ndarray:
-    """Thesis Jg0: end-point velocity and angular velocity in the base frame, (..., 6, n)."""
-    return jacobian(robot, q, "base", T_flange_tool)
-
-
-def jacobian_flange(robot, q) -> np.ndarray:
-    """Thesis Jg6: flange-origin velocity and angular velocity in the flange frame, (..., 6, n)."""
-    return jacobian(robot, q, "flange")
-
-
-def jacobian_tool(robot, q, T_flange_tool) -> np.ndarray:
-    """TRF-origin velocity and angular velocity in the TRF, (..., 6, n)."""
-    return jacobian(robot, q, "tool", T_flange_tool)
-
-
-def jacobian_analytic(robot, q, T_flange_tool=None) -> np.ndarray:
-    """``[ẋ, ẏ, ż, α̇, β̇, γ̇]`` per joint rate (mobile XYZ), (..., 6, n); inf at β = ±90°."""
-    return jacobian(robot, q, "analytic", T_flange_tool)
-
-
 # --- singularities ---------------------------------------------------------------------------
 
 #: characteristic length (m) that makes linear and angular rows comparable for σ_min
@@ -190,10 +174,6 @@ class SingularityReport:
         return names
 
 
-def _angle_between(u: np.ndarray, v: np.ndarray) -> np.ndarray:
-    return np.arctan2(np.linalg.norm(np.cross(u, v), axis=-1), np.sum(u * v, axis=-1))
-
-
 def singularity_distances(Rs: np.ndarray, ps: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Distances to the wrist, elbow and shoulder singularities of a 6R spherical-wrist arm.
 
@@ -215,9 +195,9 @@ def singularity_distances(Rs: np.ndarray, ps: np.ndarray) -> tuple[np.ndarray, n
     z = Rs[..., :, :, 2]
     wc = ps[..., 3, :]
     # a line folding back on itself is the same singularity, hence min(θ, π − θ)
-    wrist = _angle_between(z[..., 3, :], z[..., 5, :])
+    wrist = angle_between_vectors(z[..., 3, :], z[..., 5, :])
     wrist = np.minimum(wrist, np.pi - wrist)
-    elbow = _angle_between(ps[..., 2, :] - ps[..., 1, :], wc - ps[..., 2, :])
+    elbow = angle_between_vectors(ps[..., 2, :] - ps[..., 1, :], wc - ps[..., 2, :])
     elbow = np.minimum(elbow, np.pi - elbow)
     shoulder = np.linalg.norm(np.cross(z[..., 0, :], wc - ps[..., 0, :]), axis=-1)
     return wrist, elbow, shoulder

@@ -5,7 +5,7 @@ transform, so Pinocchio's configuration is θ = q + offsets (the DH angles), whi
 function here takes q, the robot's own joint readings. Two operational frames are added:
 ``flange`` (FRF) and ``tool`` (TRF = FRF·T_flange_tool).
 
-Jacobian frames (REFERENCE.md §3):
+Jacobian frames (docs/kinematics.md#jacobians):
 
 * ``"base"``   = thesis Jg0 = Pinocchio ``LOCAL_WORLD_ALIGNED``;
 * ``"flange"`` / ``"tool"`` = thesis Jg6 (at that frame) = Pinocchio ``LOCAL``;
@@ -66,8 +66,8 @@ def build_pinocchio_model(
     fl = model.addFrame(
         pin.Frame("flange", parent, 0, _se3(robot.T_last_flange), pin.FrameType.OP_FRAME)
     )
-    T_tool = robot.T_last_flange @ (np.eye(4) if T_flange_tool is None else np.asarray(T_flange_tool))
-    model.addFrame(pin.Frame("tool", parent, fl, _se3(T_tool), pin.FrameType.OP_FRAME))
+    T_last_tool = robot.T_last_flange @ (np.eye(4) if T_flange_tool is None else np.asarray(T_flange_tool))
+    model.addFrame(pin.Frame("tool", parent, fl, _se3(T_last_tool), pin.FrameType.OP_FRAME))
     model.lowerPositionLimit = _finite_or(robot.lower + robot.offsets, -1e10)
     model.upperPositionLimit = _finite_or(robot.upper + robot.offsets, 1e10)
     model.velocityLimit = _finite_or(robot.vmax, 1e10)
@@ -130,7 +130,7 @@ class PinocchioKinematics:
         pin.computeJointJacobians(model, data, self._theta)  # also runs forward kinematics
         M = pin.updateFramePlacement(model, data, fid)
         J = pin.getFrameJacobian(model, data, fid, _REF[reference or frame])
-        return M.homogeneous, J
+        return M.homogeneous, J.reshape(6, -1)  # Pinocchio gives a (6,) vector for one joint
 
     def batch(
         self, q: np.ndarray, frame: str = "tool", reference: str | None = None

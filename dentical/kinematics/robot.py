@@ -1,4 +1,7 @@
-"""Serial-arm models: the Meca500 R3 modified-DH table, DH tables from TOML, and URDF.
+"""Serial-arm models: :class:`SerialRobot` and the built-in Meca500 R3 modified-DH table.
+
+DH tables in TOML and URDFs are loaded into a :class:`SerialRobot` by
+:mod:`dentical.kinematics.model_files` (which imports this module, never the reverse).
 
 Every model is reduced to one representation, :class:`SerialRobot`: per joint a fixed
 transform followed by a rotation about the joint's local z axis. For modified (Craig) DH,
@@ -10,15 +13,13 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from pathlib import Path
 
 import numpy as np
 
-from dentical.errors import InputError
 from dentical.io.units import DEG, MM
 
 #: Meca500 R3 modified DH rows: α_{i-1} [deg], a_{i-1} [mm], d_i [mm], offset_i [deg]
-#: (REFERENCE.md §3; the thesis table omits the offsets of joints 2 and 6).
+#: (docs/kinematics.md#the-dh-table; the thesis table omits the offsets of joints 2 and 6).
 MECA500_DH_MM_DEG = (
     (0.0, 0.0, 135.0, 0.0),
     (-90.0, 0.0, 0.0, -90.0),
@@ -147,22 +148,3 @@ def meca500_r3() -> SerialRobot:
         upper=lim[:, 1],
         vmax=np.array(MECA500_VMAX_DEG_S) * DEG,
     )
-
-
-def load_robot_model(path: str | Path | None) -> SerialRobot:
-    """Load ``--robot-model FILE``: a DH table in TOML or a URDF; None gives the Meca500 R3."""
-    if path is None:
-        return meca500_r3()
-    p = Path(path)
-    if not p.exists():
-        raise InputError(f"{path}: no such robot model file")
-    suffix = p.suffix.lower()
-    if suffix == ".toml":
-        from dentical.kinematics.model_files import robot_from_dh_toml
-
-        return robot_from_dh_toml(p)
-    if suffix in (".urdf", ".xml"):
-        from dentical.kinematics.model_files import robot_from_urdf
-
-        return robot_from_urdf(p)
-    raise InputError(f"{path}: robot model must be a DH table (.toml) or a URDF (.urdf)")

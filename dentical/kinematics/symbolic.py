@@ -410,21 +410,6 @@ def load_symbolic(robot: SerialRobot, *, use_cache: bool = True) -> SymbolicKine
     return symbolic_from_module(generated_module(robot, use_cache=use_cache))
 
 
-def write_shipped_module(robot: SerialRobot, path: Path | None = None) -> tuple[Path, float]:
-    """Derive afresh and (atomically) write the shipped module; returns (path, seconds)."""
-    from dentical.io.atomic import write_text_atomic
-
-    sym = derive_symbolic(robot)
-    path = path or SHIPPED["meca500_r3"]
-    write_text_atomic(path, generate_source(sym))
-    return path, sym.seconds
-
-
-def fk_jacobians_generated(robot: SerialRobot, q: np.ndarray):
-    """Flange T (..., 4, 4) and Jg0, Jg6 (..., 6, n) in SI from the generated code."""
-    return generated_module(robot).fk_jacobians(q)
-
-
 __all__ = [
     "SymbolicKinematics",
     "derive_symbolic",

@@ -118,7 +118,7 @@ def test_sigma_matches_monte_carlo():
     sa, sb = np.std(np.array(ab), axis=0)
     assert pred.sigma_alpha == pytest.approx(sa, rel=0.2)
     assert pred.sigma_beta == pytest.approx(sb, rel=0.2)
-    # REFERENCE §5 rule of thumb: about √2·σ_lateral/ΔL per axis
+    # docs/calibration.md#precision-against-the-length-difference: about √2·σ_lateral/ΔL per axis
     assert pred.sigma == pytest.approx(math.sqrt(2) * 0.02e-3 / 4e-3, rel=0.35)
 
 

@@ -96,7 +96,7 @@ def test_profile_round_trip(tmp_path):
         assert doc[k] == pytest.approx(ref[k], rel=1e-9)
     from dentical.io.profile import load_profile
 
-    p = load_profile(prof)
+    p = load_profile(prof).data
     ax = p["axis"]
     assert np.allclose(ax["settrf"], [*doc["tcp"], doc["alpha"], doc["beta"], 0.0])
     assert ax["tip"] == "long" and ax["sigma_deg"] == pytest.approx(doc["sigma_deg"])

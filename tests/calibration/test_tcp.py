@@ -173,8 +173,9 @@ def test_small_spread_refused_unless_forced(rng):
     T = touches(rng, 10, tilt=0.04, sigma=1e-6)
     spread = max_rotation_between(T[:, :3, :3])
     assert spread < math.radians(15)
-    with pytest.raises(GeometryError, match="--force"):
+    with pytest.raises(GeometryError, match="accept the narrow spread deliberately") as exc:
         solve_tcp(T)
+    assert exc.value.remedy == "force" and "--" not in str(exc.value)  # the CLI names the flag
     res = solve_tcp(T, force=True)
     assert any("spread" in w for w in res.warnings)
     assert np.allclose(res.tcp, TIP, atol=1e-3)

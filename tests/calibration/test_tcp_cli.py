@@ -102,7 +102,7 @@ def test_output_profile_and_plot(tmp_path):
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     from dentical.io.profile import load_profile
 
-    entry = load_profile(prof)["tcp"]["long"]
+    entry = load_profile(prof).data["tcp"]["long"]
     assert np.allclose(entry["tcp_mm"], doc["tcp"])
     assert np.allclose(entry["sigma_tcp_mm"], doc["sigma_tcp"])
     C = np.array(entry["cov_tcp_mm2"])

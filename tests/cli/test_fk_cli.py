@@ -161,17 +161,15 @@ def test_installed_entry_point():
 
 
 def test_tool_frame_from_profile(run, tmp_path):
-    from dentical.io.profile import update_profile
-
     prof = tmp_path / "dentibot.toml"
-    update_profile(prof, "axis", {"settrf": [0.0, 0.0, 100.0, 0.0, 0.0, 0.0]})
+    prof.write_text("[axis]\nsettrf = [0.0, 0.0, 100.0, 0.0, 0.0, 0.0]\n")
     r = run("fk", "--joints", "0,0,0,0,90,0", "--profile", str(prof), "--json")
     assert r.exit_code == 0, r.output
     np.testing.assert_allclose(json.loads(r.stdout)["pose"][:3], [120, 0, 138], atol=1e-9)
     r = run("fk", "--joints", "0,0,0,0,90,0", "--profile", str(tmp_path / "none.toml"))
     assert r.exit_code == 2 and "no such profile" in r.stderr
     empty = tmp_path / "empty.toml"
-    update_profile(empty, "tcp.default", {"tcp_mm": [1.0, 2.0, 3.0]})
+    empty.write_text("[tcp.default]\ntcp_mm = [1.0, 2.0, 3.0]\n")
     r = run("jacobian", "--joints", "0,0,0,0,90,0", "--profile", str(empty))
     assert r.exit_code == 2 and r"no [axis] section" in r.stderr
 
@@ -189,7 +187,7 @@ def test_file_system_errors_are_one_line(run, tmp_path):
 
 
 def test_fk_json_has_no_round_off_noise(run):
-    """The REFERENCE.md test vector comes out exactly, as the README shows it."""
+    """The test vector of docs/kinematics.md#test-vectors comes out exactly, as the README shows it."""
     data = json.loads(run("fk", "--joints", "0,0,0,0,0,0", "--json").stdout)
     assert data["pose"] == [190.0, 0.0, 308.0, 0.0, 90.0, 0.0]
     assert data["matrix"][:3] == [[0.0, 0.0, 1.0, 190.0], [0.0, 1.0, 0.0, 0.0],

@@ -6,13 +6,10 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
-from hypothesis import strategies as st
-from scipy.spatial.transform import Rotation
 
 from dentical.kinematics import check as C
-from dentical.kinematics.model_files import urdf_from_robot
-from dentical.kinematics.robot import load_robot_model, meca500_r3
+from dentical.kinematics.model_files import load_robot_model, urdf_from_robot
+from dentical.kinematics.robot import meca500_r3
 
 ROBOT = meca500_r3()
 
@@ -124,17 +121,6 @@ def test_fd_jacobian_planar_closed_form():
     np.testing.assert_allclose(J[:, 1, 1], l2 * np.cos(b), atol=1e-9)
     np.testing.assert_allclose(J[:, 5], 1.0, atol=1e-9)
     np.testing.assert_allclose(J[:, 2:5], 0.0, atol=1e-9)
-
-
-@settings(max_examples=50, deadline=None)
-@given(st.lists(st.floats(-1, 1), min_size=3, max_size=3), st.floats(0, 1e-3))
-def test_log_small_matches_scipy(axis, angle):
-    v = np.asarray(axis)
-    if np.linalg.norm(v) < 1e-6:
-        v = np.array([1.0, 0, 0])
-    w = v / np.linalg.norm(v) * angle
-    R = Rotation.from_rotvec(w).as_matrix()
-    np.testing.assert_allclose(C._log_small(R), w, atol=1e-15)
 
 
 def test_urdf_model_skips_symbolic(tmp_path):

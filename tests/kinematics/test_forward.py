@@ -1,4 +1,4 @@
-"""Numpy FK: REFERENCE.md test vectors, an independent textbook DH product, vectorisation."""
+"""Numpy FK: docs/kinematics.md#test-vectors, an independent textbook DH product, vectorisation."""
 
 from __future__ import annotations
 
@@ -68,9 +68,9 @@ def meca500_geometric_fk(q):
     At q = 0 the arm stands up: shoulder (J2) 135 mm above the base, upper arm 135 mm up,
     forearm 38 mm up and 120 mm forward to the wrist centre, flange 70 mm further along +x.
     J1 turns about base z, J2 and J3 about y, J4 and J6 about the forearm (x at q = 0), J5
-    about y. So R = Rz(q1)·Ry(q2 + q3)·Rx(q4)·Ry(q5)·Rx(q6)·R0 with R0 = Ry(90°) (REFERENCE.md
-    §3: (α, β, γ) = (0, 90, 0)° at q = 0), and the flange is 70 mm along its own z from the
-    wrist centre.
+    about y. So R = Rz(q1)·Ry(q2 + q3)·Rx(q4)·Ry(q5)·Rx(q6)·R0 with R0 = Ry(90°)
+    (docs/kinematics.md#test-vectors: (α, β, γ) = (0, 90, 0)° at q = 0), and the flange is
+    70 mm along its own z from the wrist centre.
     """
     q1, q2, q3, q4, q5, q6 = q
     elbow = np.array([0, 0, 135.0]) + _ry(q2) @ [0, 0, 135.0]
@@ -82,7 +82,7 @@ def meca500_geometric_fk(q):
 
 @given(joints)
 def test_matches_geometric_closed_form(q):
-    """FK against the drawing: generalises the REFERENCE.md test vectors to every q."""
+    """FK against the drawing: generalises docs/kinematics.md#test-vectors to every q."""
     R, p_mm = meca500_geometric_fk(q)
     T = T_base_flange(ROBOT, q)
     np.testing.assert_allclose(T[:3, 3], p_mm * 1e-3, atol=1e-15)
@@ -113,8 +113,9 @@ def test_vectorised_equals_loop(rng):
 @given(joints, st.lists(st.floats(-0.2, 0.2), min_size=3, max_size=3),
        st.lists(st.floats(-3, 3), min_size=3, max_size=3))
 def test_tool_frame_is_flange_times_trf(q, p, e):
-    T_ft = transform_from_pose(np.r_[p, e])
-    np.testing.assert_allclose(T_base_tool(ROBOT, q, T_ft), reference_fk(q) @ T_ft, atol=1e-14)
+    T_flange_tool = transform_from_pose(np.r_[p, e])
+    np.testing.assert_allclose(T_base_tool(ROBOT, q, T_flange_tool), reference_fk(q) @ T_flange_tool,
+                               atol=1e-14)
 
 
 def test_joint_frames_axes_are_unit_and_last_is_flange(rng):

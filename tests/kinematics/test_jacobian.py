@@ -24,14 +24,15 @@ TOOL = transform_from_pose([0.0799, 0.0001, 0.0779, 0.05, -0.1, 0.3])
 H = 1e-6
 
 
-def fd_geometric(q, T_ft=None):
+def fd_geometric(q, T_flange_tool=None):
     """Central differences: linear from positions, angular from vee(Ṙ·Rᵀ), both in base."""
     J = np.zeros((6, 6))
-    R0 = T_base_tool(ROBOT, q, T_ft)[:3, :3]
+    R0 = T_base_tool(ROBOT, q, T_flange_tool)[:3, :3]
     for i in range(6):
         dq = np.zeros(6)
         dq[i] = H
-        Tp, Tm = T_base_tool(ROBOT, q + dq, T_ft), T_base_tool(ROBOT, q - dq, T_ft)
+        Tp = T_base_tool(ROBOT, q + dq, T_flange_tool)
+        Tm = T_base_tool(ROBOT, q - dq, T_flange_tool)
         J[:3, i] = (Tp[:3, 3] - Tm[:3, 3]) / (2 * H)
         W = (Tp[:3, :3] - Tm[:3, :3]) / (2 * H) @ R0.T
         J[3:, i] = [W[2, 1], W[0, 2], W[1, 0]]

@@ -61,9 +61,13 @@ def test_check_output_file(runner, tmp_path):
     out = tmp_path / "check.json"
     r = run(runner, "kinematics", "check", "--n", "50", "--json", "-o", str(out))
     assert r.exit_code == 0 and json.loads(out.read_text())["passed"]
-    txt = tmp_path / "check.txt"
-    r = run(runner, "kinematics", "check", "--n", "50", "-o", str(txt))
-    assert r.exit_code == 0 and "np–pin" in txt.read_text()
+    assert r.stdout == ""  # --json with -o: the file only
+    # without --json: the table on stdout, the JSON in the file (the one -o convention)
+    out.unlink()
+    r = run(runner, "kinematics", "check", "--n", "50", "-o", str(out))
+    assert r.exit_code == 0 and "np–pin" in r.stdout and json.loads(out.read_text())["passed"]
+    r = run(runner, "kinematics", "check", "--n", "50", "-o", "-")
+    assert r.exit_code == 0 and json.loads(r.stdout)["passed"]  # '-o -': the JSON alone
 
 
 @pytest.mark.parametrize(

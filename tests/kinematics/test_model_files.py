@@ -9,20 +9,19 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 import pytest
-from hypothesis import example, given, settings
+from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from dentical.errors import InputError
 from dentical.kinematics.forward import T_base_flange, T_base_tool
 from dentical.kinematics.model_files import (
-    matrix_from_urdf_rpy,
+    load_robot_model,
     robot_from_dh_toml,
     robot_from_urdf,
-    rotation_z_onto,
     urdf_from_robot,
-    urdf_rpy_from_matrix,
 )
-from dentical.kinematics.robot import load_robot_model, meca500_r3
+from dentical.kinematics.robot import meca500_r3
+from dentical.kinematics.rotations import matrix_from_rotvec, matrix_from_urdf_rpy, transform_from
 
 DATA = Path(__file__).resolve().parents[2] / "dentical" / "data"
 L1, L2 = 0.3, 0.2  # planar 2R link lengths (m)
@@ -131,7 +130,7 @@ def test_meca500_urdf_from_dh_matches_builtin(tmp_path):
     np.testing.assert_allclose(T_base_flange(robot, q), T_base_flange(ref, q), atol=1e-15)
     np.testing.assert_allclose(robot.lower, ref.lower)
     np.testing.assert_allclose(robot.vmax, ref.vmax)
-    # REFERENCE.md test vector through the URDF: q = 0 → FRF at (190, 0, 308) mm
+    # docs/kinematics.md#test-vectors through the URDF: q = 0 → FRF at (190, 0, 308) mm
     np.testing.assert_allclose(T_base_flange(robot, np.zeros(6))[:3, 3], [0.190, 0, 0.308], atol=1e-15)
 
 
@@ -178,26 +177,91 @@ def test_random_urdf_matches_pinocchio_parser(tmp_path_factory, seed, n):
         np.testing.assert_allclose(T_base_flange(robot, q), data.oMf[fid].homogeneous, atol=1e-13)
 
 
-@settings(max_examples=50, deadline=None)
-@given(st.floats(-3.1, 3.1), st.floats(-1.55, 1.55), st.floats(-3.1, 3.1))
-def test_urdf_rpy_round_trip(r, p, y):
-    R = matrix_from_urdf_rpy((r, p, y))
-    np.testing.assert_allclose(matrix_from_urdf_rpy(urdf_rpy_from_matrix(R)), R, atol=1e-12)
-    # fixed-axis RPY = Rz(y)·Ry(p)·Rx(r), checked against Pinocchio's rpy helper
-    np.testing.assert_allclose(R, pin.rpy.rpyToMatrix(r, p, y), atol=1e-14)
+def _oracle_urdf(rng: np.random.Generator, n: int):
+    """A random chain (fixed joints at the root, in between, at the end and on the side,
+    revolute and continuous joints about random, axis-aligned and negative axes) and its FK
+    composed independently: ``Π [R(rpy), xyz]·Rot(axis, q)`` with scipy's rotations."""
+    steps = []  # ("fixed", T) or ("joint", T, unit axis)
+    lines = ['<robot name="oracle">', '<link name="l0"/>']
+    k = 0
+
+    def origin():
+        xyz, rpy = rng.uniform(-0.2, 0.2, 3), rng.uniform(-math.pi, math.pi, 3)
+        rpy[1] = rng.choice([rpy[1] / 2, math.pi / 2, -math.pi / 2])  # DH-like 90° twists too
+        text = (f'<origin xyz="{" ".join(repr(float(v)) for v in xyz)}" '
+                f'rpy="{" ".join(repr(float(v)) for v in rpy)}"/>')
+        return text, transform_from(matrix_from_urdf_rpy(rpy), xyz)
+
+    def add(jtype, extra="", side=False):
+        nonlocal k
+        text, T = origin()
+        k += 1
+        parent = f"l{k - 1}"
+        lines.append(f'<link name="l{k}"/><joint name="{jtype[0]}{k}" type="{jtype}">'
+                     f'<parent link="{parent}"/><child link="l{k}"/>{text}{extra}</joint>')
+        return T
+
+    def side_branch():
+        text, _ = origin()
+        lines.append(f'<link name="s{k}"/><joint name="side{k}" type="fixed"><parent link="l{k}"/>'
+                     f'<child link="s{k}"/>{text}</joint>')
+
+    if rng.random() < 0.5:
+        steps.append(("fixed", add("fixed")))
+    for i in range(n):
+        axis = rng.choice([rng.normal(size=3), np.eye(3)[rng.integers(3)] * rng.choice([-1, 1]),
+                           np.array([0.0, 1e-13, -2.0])])
+        ax = f'<axis xyz="{" ".join(repr(float(v)) for v in axis)}"/>'
+        if rng.random() < 0.5:
+            T = add("revolute", ax + '<limit lower="-3" upper="3" velocity="1" effort="1"/>')
+        else:
+            T = add("continuous", ax)
+        steps.append(("joint", T, axis / np.linalg.norm(axis)))
+        if i < n - 1 and rng.random() < 0.3:  # after the last joint it would be a second flange
+            side_branch()
+        if rng.random() < 0.3:
+            steps.append(("fixed", add("fixed")))
+    steps.append(("fixed", add("fixed")))
+    lines.append("</robot>")
+
+    def fk(q):
+        T, i = np.eye(4), 0
+        for step in steps:
+            T = T @ step[1]
+            if step[0] == "joint":
+                T = T @ transform_from(matrix_from_rotvec(q[i] * step[2]), np.zeros(3))
+                i += 1
+        return T
+
+    return "\n".join(lines), fk
 
 
-@settings(max_examples=50, deadline=None)
-@given(st.lists(st.floats(-1, 1), min_size=3, max_size=3).filter(lambda v: np.linalg.norm(v) > 1e-3))
-@example([0.0, 1e-12, -0.5])  # within 1e-12 of −z: broke a shortest-arc formula
-@example([0.0, 0.0, 1.0])
-def test_rotation_z_onto(axis):
-    R = rotation_z_onto(axis)
-    np.testing.assert_allclose(R @ [0, 0, 1], np.asarray(axis) / np.linalg.norm(axis), atol=1e-12)
-    np.testing.assert_allclose(R @ R.T, np.eye(3), atol=1e-12)
-    assert np.linalg.det(R) == pytest.approx(1.0)
-    if axis == [0.0, 0.0, 1.0]:
-        np.testing.assert_array_equal(R, np.eye(3))
+@settings(max_examples=25, deadline=None)
+@given(st.integers(0, 2**32 - 1), st.integers(1, 7))
+def test_random_urdf_matches_an_independent_fk(tmp_path_factory, seed, n):
+    rng = np.random.default_rng(seed)
+    text, fk = _oracle_urdf(rng, n)
+    robot = robot_from_urdf(write(tmp_path_factory.mktemp("o"), "o.urdf", text))
+    assert robot.n == n
+    for q in rng.uniform(-3, 3, size=(5, n)):
+        np.testing.assert_allclose(T_base_flange(robot, q), fk(q), atol=1e-14)
+
+
+def test_urdf_export_round_trip_with_partial_limits(tmp_path):
+    """A DH table with limits but no speed limit: the URDF says velocity="0" (URDF needs one),
+    which reads back as no limit; unbounded joints become continuous."""
+    toml = PLANAR_2R_TOML.replace("vmax_deg_s = 90.0\n", "").replace(
+        "d_m = 0.0\n", "d_m = 0.0\noffset_deg = 30.0\nvmax_deg_s = 45.0\n")
+    ref = robot_from_dh_toml(write(tmp_path, "r.toml", toml))
+    text = urdf_from_robot(ref)
+    assert 'velocity="0"' in text and 'type="continuous"' in text
+    path = write(tmp_path, "r.urdf", text)
+    robot = robot_from_urdf(path)
+    for f in ("lower", "upper", "vmax"):
+        np.testing.assert_array_equal(getattr(robot, f), getattr(ref, f), err_msg=f)
+    q = ref.random_configurations(50, np.random.default_rng(1))
+    np.testing.assert_allclose(T_base_flange(robot, q), T_base_flange(ref, q), atol=1e-15)
+    pin.buildModelFromUrdf(str(path))  # a valid URDF for Pinocchio (urdfdom) itself
 
 
 @pytest.mark.parametrize(
@@ -248,13 +312,52 @@ def _urdf(body: str) -> str:
          '<mimic joint="j1"/></joint>', "joint 'j2' mimics"),
         ('<joint name="j1" type="continuous"><parent link="a"/><child link="b"/>'
          '<axis xyz="0 0 0"/></joint>', "axis is zero"),
+        ('<joint name="p" type="floating"><parent link="a"/><child link="b"/></joint>',
+         "joint 'p' is floating"),
+        ('<joint name="p" type="planar"><parent link="a"/><child link="b"/></joint>',
+         "joint 'p' is planar"),
+        ('<joint name="p" type="ball"><parent link="a"/><child link="b"/></joint>',
+         "joint 'p' is ball"),
+        ('<joint name="p"><parent link="a"/><child link="b"/></joint>', "joint 'p' is untyped"),
+        ('<joint name="j1" type="continuous"><child link="b"/></joint>', "needs <parent link"),
+        ('<joint name="j1" type="continuous"><parent link="a"/><child link="b"/></joint>'
+         '<joint name="j2" type="continuous"><parent link="b"/><child link="a"/></joint>',
+         "loops back to link"),
+        ('<joint name="j1" type="continuous"><parent link="a"/><child link="b"/></joint>'
+         '<joint name="j2" type="continuous"><parent link="c"/><child link="d"/></joint>'
+         '<joint name="j3" type="continuous"><parent link="d"/><child link="c"/></joint>',
+         "loops back to link"),
+        ('<joint name="j1" type="continuous"><parent link="a"/><child link="b"/></joint>'
+         '<joint name="j2" type="continuous"><parent link="b"/><child link="c"/></joint>'
+         '<joint name="j3" type="continuous"><parent link="a"/><child link="c"/></joint>',
+         "link 'c' is the child of two joints"),
+        ('<joint name="j1" type="continuous"><parent link="a"/><child link="b"/></joint>'
+         '<joint name="j2" type="continuous"><parent link="c"/><child link="d"/></joint>',
+         "expected one root link, found 2"),
+        ('<joint name="j1" type="revolute"><parent link="a"/><child link="b"/>'
+         '<limit lower="1" upper="-1"/></joint>', "limit lower \\(1.0\\) must be below upper"),
+        ('<joint name="j1" type="revolute"><parent link="a"/><child link="b"/>'
+         '<limit lower="x" upper="1"/></joint>', "<limit> values must be numbers"),
+        ('<joint name="j1" type="revolute"><parent link="a"/><child link="b"/>'
+         '<limit lower="-inf" upper="1"/></joint>', "lower='-inf' is not finite"),
+        ('<joint name="j1" type="revolute"><parent link="a"/><child link="b"/>'
+         '<limit lower="-1" upper="1" velocity="-2"/></joint>', "velocity must not be negative"),
+        ('<joint name="j1" type="continuous"><parent link="a"/><child link="b"/></joint>'
+         '<joint name="j2" type="continuous"><parent link="b"/><child link="c"/>'
+         '<origin rpy="0 0 1e400"/></joint>', "origin rpy: expected 3 finite numbers"),
+        # refused by Pinocchio's parser itself: its message, on one line
+        ('<joint name="j1" type="continuous"><parent link="a"/><child link="b"/></joint>'
+         '<joint name="j1" type="continuous"><parent link="b"/><child link="c"/></joint>',
+         "Pinocchio cannot read this URDF: joint 'j1' is not unique"),
     ],
 )
-def test_urdf_errors(tmp_path, body, match):
+def test_urdf_errors(tmp_path, capfd, body, match):
     p = write(tmp_path, "bad.urdf", _urdf(body))
     with pytest.raises(InputError, match=match) as exc:
         robot_from_urdf(p)
-    assert str(p) in str(exc.value)
+    assert str(exc.value).startswith(f"{p}: ") and "\n" not in str(exc.value)
+    # Pinocchio's parser prints its complaints from C++: none of it may reach the terminal
+    assert capfd.readouterr() == ("", "")
 
 
 def test_urdf_fixed_side_branch_is_ignored(tmp_path):
@@ -270,9 +373,78 @@ def test_urdf_fixed_side_branch_is_ignored(tmp_path):
     np.testing.assert_allclose(T_base_flange(robot, q), T_base_flange(ref, q), atol=1e-15)
 
 
-def test_urdf_not_xml(tmp_path):
-    with pytest.raises(InputError, match="not valid XML"):
-        robot_from_urdf(write(tmp_path, "bad.urdf", "<robot"))
+@pytest.mark.parametrize(
+    "text, match",
+    [("<robot", "not valid XML"), ("", "not valid XML"), ("<foo/>", "root element is <foo>")],
+)
+def test_urdf_not_xml(tmp_path, capfd, text, match):
+    with pytest.raises(InputError, match=match):
+        robot_from_urdf(write(tmp_path, "bad.urdf", text))
+    assert capfd.readouterr() == ("", "")
+
+
+def test_urdf_unreadable(tmp_path):
+    with pytest.raises(InputError, match="cannot read"):
+        robot_from_urdf(tmp_path)  # a directory
+
+
+def test_load_robot_model_dispatch(tmp_path):
+    assert load_robot_model(None).name == "Meca500 R3"
+    assert load_robot_model(write(tmp_path, "m.xml", PLANAR_2R_URDF)).n == 2
+    with pytest.raises(InputError, match="no such robot model file"):
+        load_robot_model(tmp_path / "missing.urdf")
+    with pytest.raises(InputError, match=r"must be a DH table \(.toml\) or a URDF"):
+        load_robot_model(write(tmp_path, "m.json", "{}"))
+
+
+def test_urdf_that_urdfdom_alone_would_refuse_still_loads(tmp_path):
+    """What dentical has always accepted and Pinocchio's parser would refuse: links that no
+    joint connects, a joint naming an undeclared link, a robot without a name, <limit>
+    without velocity or effort (old dentical exports)."""
+    text = (
+        '<robot><link name="a"/><link name="b"/><link name="stray"/>'
+        '<joint name="j1" type="revolute"><parent link="a"/><child link="b"/>'
+        '<limit lower="-1" upper="2"/></joint>'
+        '<joint name="j2" type="continuous"><parent link="b"/><child link="undeclared"/>'
+        '<origin xyz="0.1 0 0"/><axis xyz="0 0 1"/></joint></robot>'
+    )
+    robot = robot_from_urdf(write(tmp_path, "lenient.urdf", text))
+    assert robot.name == "lenient" and robot.n == 2
+    np.testing.assert_array_equal(robot.lower, [-1, -np.inf])
+    np.testing.assert_array_equal(robot.upper, [2, np.inf])
+    np.testing.assert_array_equal(robot.vmax, [np.inf, np.inf])
+    np.testing.assert_allclose(T_base_flange(robot, np.array([0.0, 0.0]))[:3, 3], [0.1, 0, 0])
+
+
+def test_urdf_velocity_zero_means_unbounded(tmp_path):
+    text = PLANAR_2R_URDF.replace('velocity="2"', 'velocity="0"')
+    assert np.isinf(robot_from_urdf(write(tmp_path, "v0.urdf", text)).vmax[0])
+
+
+def test_urdf_fixed_joints_before_the_first_joint(tmp_path):
+    text = PLANAR_2R_URDF.replace('<link name="base"/>', '<link name="world"/><link name="base"/>'
+                                  '<joint name="mount" type="fixed"><parent link="world"/>'
+                                  '<child link="base"/><origin xyz="0 0 0.5" rpy="0 0 1.5707963267948966"/>'
+                                  '</joint>')
+    robot = robot_from_urdf(write(tmp_path, "m.urdf", text))
+    ref = robot_from_urdf(write(tmp_path, "2r.urdf", PLANAR_2R_URDF))
+    mount = np.array([[0, -1, 0, 0], [1, 0, 0, 0], [0, 0, 1, 0.5], [0, 0, 0, 1.0]])
+    q = np.array([0.4, 1.1])
+    np.testing.assert_allclose(T_base_flange(robot, q), mount @ T_base_flange(ref, q), atol=1e-15)
+
+
+def test_importing_model_files_does_not_import_pinocchio_and_robot_not_model_files():
+    import ast
+    import subprocess
+    import sys
+
+    code = ("import sys, dentical.kinematics.model_files; "
+            "assert 'pinocchio' not in sys.modules and 'scipy' not in sys.modules")
+    subprocess.run([sys.executable, "-c", code], check=True)
+    tree = ast.parse((DATA.parent / "kinematics" / "robot.py").read_text(encoding="utf-8"))
+    imported = [a.module for a in ast.walk(tree) if isinstance(a, ast.ImportFrom)]
+    imported += [n.name for a in ast.walk(tree) if isinstance(a, ast.Import) for n in a.names]
+    assert not any("model_files" in (m or "") for m in imported), imported
 
 
 def test_urdf_export_escapes_the_name(tmp_path):

@@ -1,4 +1,4 @@
-"""Pinocchio model against the numpy kinematics and the REFERENCE.md facts."""
+"""Pinocchio model against the numpy kinematics and the facts of docs/kinematics.md#jacobians."""
 
 from __future__ import annotations
 
@@ -30,11 +30,11 @@ trfs = st.tuples(
 
 @settings(max_examples=60, deadline=None)
 @given(configs, trfs)
-def test_pinocchio_matches_numpy(q, T_ft):
-    pk = PinocchioKinematics(ROBOT, T_ft)
+def test_pinocchio_matches_numpy(q, T_flange_tool):
+    pk = PinocchioKinematics(ROBOT, T_flange_tool)
     for frame, ref, np_frame, tool in (
-        ("tool", None, "tool", T_ft),
-        ("tool", "base", "base", T_ft),
+        ("tool", None, "tool", T_flange_tool),
+        ("tool", "base", "base", T_flange_tool),
         ("flange", None, "flange", None),
         ("flange", "base", "base", None),
     ):
@@ -47,7 +47,7 @@ def test_pinocchio_matches_numpy(q, T_ft):
 @settings(max_examples=30, deadline=None)
 @given(configs)
 def test_world_jacobian_is_jg0_plus_p_cross_omega(q):
-    """REFERENCE.md §3: Pinocchio WORLD linear part = Jg0's + p × ω (not a thesis Jacobian)."""
+    """docs/kinematics.md#jacobians: Pinocchio WORLD linear part = Jg0's + p × ω (not a thesis Jacobian)."""
     pk = PinocchioKinematics(ROBOT)
     T, Jw = pk.fk_jacobian(q, "flange", "world")
     _, J0 = pk.fk_jacobian(q, "flange", "base")
@@ -65,8 +65,8 @@ def test_zero_pose_reference_vector():
 
 
 def test_model_frames_and_limits():
-    T_ft = T_flange_tool_from_trf([0.0, 0.0, 0.1, 0.0, 0.0, 0.0])
-    model, data = build_pinocchio_model(ROBOT, T_ft)
+    T_flange_tool = T_flange_tool_from_trf([0.0, 0.0, 0.1, 0.0, 0.0, 0.0])
+    model, data = build_pinocchio_model(ROBOT, T_flange_tool)
     assert model.nq == 6 and model.existFrame("flange") and model.existFrame("tool")
     # Pinocchio's configuration is θ = q + offset (joint 2: −90°, joint 6: +180°)
     np.testing.assert_allclose(model.lowerPositionLimit, ROBOT.lower + ROBOT.offsets)
@@ -102,3 +102,18 @@ def test_fk_jacobian_returns_fresh_arrays():
 def test_unknown_frame():
     with pytest.raises(KeyError):
         PinocchioKinematics(ROBOT).fk_jacobian(np.zeros(6), "elbow")
+
+
+def test_one_joint_arm():
+    """Pinocchio returns a (6,) Jacobian for one joint; ours stays (6, n)."""
+    from dentical.kinematics.robot import SerialRobot
+
+    robot = SerialRobot.from_dh("one", [[0.0, 0.0, 0.1, 0.0]])
+    T_flange_tool = T_flange_tool_from_trf([0.05, 0.0, 0.02, 0.0, 0.3, 0.0])
+    pk = PinocchioKinematics(robot, T_flange_tool)
+    q = np.array([[0.7], [-1.2]])
+    T, J = pk.batch(q, "tool", "base")
+    assert J.shape == (2, 6, 1)
+    Tn, Jn = fk_and_jacobian(robot, q, T_flange_tool, "base")
+    np.testing.assert_allclose(T, Tn, atol=1e-15)
+    np.testing.assert_allclose(J, Jn, atol=1e-15)

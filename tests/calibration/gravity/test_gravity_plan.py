@@ -16,12 +16,11 @@ from dentical.calibration.gravity_plan import (
     _move_time,
     plan_gravity_poses,
 )
-from dentical.control.wrench import G_BASE, gravity_wrench
 from dentical.errors import GeometryError, InputError
 from dentical.kinematics.forward import T_base_flange, T_base_tool
 from dentical.kinematics.jacobian import singularity_report
+from dentical.kinematics.payload import G_BASE, gravity_wrench
 from dentical.kinematics.robot import meca500_r3
-from tests.gravity.conftest import TRUE
 
 
 @pytest.fixture(scope="module")
@@ -45,7 +44,7 @@ def test_plan_is_feasible(plan12):
         assert rep.shoulder_mm >= SHOULDER_MIN_M * 1e3 - 1e-6
 
 
-def test_plan_is_well_conditioned(plan12):
+def test_plan_is_well_conditioned(plan12, true_params):
     p = plan12.predicted
     assert p["rank"] == 10 and p["condition"] < 2.0
     # separation: no two gravity directions closer than 20°
@@ -54,19 +53,19 @@ def test_plan_is_well_conditioned(plan12):
     assert np.degrees(np.arccos(cos.max())) >= 20 - 1e-9
     # the fit on those poses agrees about the condition number
     R = T_base_flange(meca500_r3(), plan12.q)[:, :3, :3]
-    f = G.fit_gravity(R, gravity_wrench(R, TRUE))
+    f = G.fit_gravity(R, gravity_wrench(R, true_params))
     assert abs(f.condition - p["condition"]) < 1e-9
 
 
-def test_predicted_sigma_matches_monte_carlo(plan12):
+def test_predicted_sigma_matches_monte_carlo(plan12, true_params):
     nf, nt = 0.02, 8e-4
-    plan = plan_gravity_poses(12, seed=1, noise_force=nf, noise_torque=nt, mass=TRUE.mass,
-                              com=TRUE.com)
+    plan = plan_gravity_poses(12, seed=1, noise_force=nf, noise_torque=nt, mass=true_params.mass,
+                              com=true_params.com)
     R = T_base_flange(meca500_r3(), plan.q)[:, :3, :3]
     rng = np.random.default_rng(5)
     est = []
     for _ in range(400):
-        w = gravity_wrench(R, TRUE)
+        w = gravity_wrench(R, true_params)
         w[:, :3] += rng.normal(0, nf, (12, 3))
         w[:, 3:] += rng.normal(0, nt, (12, 3))
         f = G.fit_gravity(R, w)
@@ -118,13 +117,13 @@ def test_reproducible_and_seed_dependent():
 def test_tool_frame_box_and_tilt_limit():
     from dentical.kinematics.rotations import transform_from_pose
 
-    T_FT = transform_from_pose([0.0, 0.0, 0.10, 0.0, 0.0, 0.0])
+    T_flange_tool = transform_from_pose([0.0, 0.0, 0.10, 0.0, 0.0, 0.0])
     box = ((0.12, -0.15, 0.12), (0.30, 0.15, 0.35))
-    plan = plan_gravity_poses(10, T_flange_tool=T_FT, box=box, seed=0,
+    plan = plan_gravity_poses(10, T_flange_tool=T_flange_tool, box=box, seed=0,
                               max_tool_up=np.radians(100))
-    tips = T_base_tool(meca500_r3(), plan.q, T_FT)[:, :3, 3]
+    tips = T_base_tool(meca500_r3(), plan.q, T_flange_tool)[:, :3, 3]
     assert np.all((tips >= box[0]) & (tips <= box[1]))
-    tool_z = T_base_tool(meca500_r3(), plan.q, T_FT)[:, :3, 2]
+    tool_z = T_base_tool(meca500_r3(), plan.q, T_flange_tool)[:, :3, 2]
     assert np.all(np.degrees(np.arccos(-tool_z[:, 2])) <= 100 + 1e-9)
 
 

@@ -10,8 +10,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from dentical.calibration.gravity import CONDITION_WARN, SENSOR_FORCE_RANGE, GravityFit
-from dentical.control.wrench import G0
+from dentical.calibration.gravity.identifiability import CONDITION_WARN, SENSOR_FORCE_RANGE
+from dentical.calibration.gravity.results import GravityFit
+from dentical.kinematics.payload import G0
 
 
 def fit_summary(
@@ -102,7 +103,8 @@ def fit_summary(
     if fit.condition > CONDITION_WARN:
         warnings.append(
             f"condition number {fit.condition:.3g} > {CONDITION_WARN:g}: some parameters are "
-            "weakly determined; gravity-plan proposes better-spread poses"
+            "weakly determined; add poses that spread the gravity directions in the sensor frame "
+            "wider (plan_gravity_poses plans such a set)"
         )
     if fit.n_poses < 6:
         warnings.append(f"only {fit.n_poses} poses: 12-24 are recommended")

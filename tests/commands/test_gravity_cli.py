@@ -10,8 +10,8 @@ import pytest
 from click.testing import CliRunner
 
 from dentical.cli import cli
-from dentical.control.wrench import GravityParams
 from dentical.io.profile import load_profile
+from dentical.kinematics.payload import GravityParams
 
 DATA = Path(__file__).resolve().parents[2] / "data" / "sample_gravity"
 STATIC = str(DATA / "static.csv")
@@ -56,10 +56,11 @@ def test_fit_outputs_profile_plot_and_report(tmp_path):
     res = run("gravity-fit", STATIC, "--profile", str(prof), "--plot", str(png), "-o", str(rep))
     assert res.exit_code == 0, res.stderr
     assert "Verdict" in res.stdout
-    sec = load_profile(prof)["gravity"]
+    profile = load_profile(prof)
+    sec = profile.data["gravity"]
     assert sec["model"] == "standard" and sec["sensor_mount"] == [0.0] * 6
     assert set(sec["sigma"]) >= {"mass_kg", "com_mm", "force_bias_N", "torque_bias_Nm"}
-    p = GravityParams.from_profile(sec)
+    p = GravityParams.from_section(profile.require_gravity())
     d = json.loads(rep.read_text())
     assert p.mass == pytest.approx(d["mass_kg"])
     np.testing.assert_allclose(np.asarray(p.com) * 1e3, d["com_mm"])
@@ -98,8 +99,8 @@ def test_sensor_mount_option(tmp_path):
     from dentical.kinematics.rotations import transform_from_pose
 
     mount = "0,0,12,0,0,30"
-    T_FS = transform_from_pose(pose_si_from_mecademic([0, 0, 12, 0, 0, 30]))
-    ds = synth_static(plan_gravity_poses(12, seed=0).q, seed=3, T_flange_sensor=T_FS,
+    T_flange_sensor = transform_from_pose(pose_si_from_mecademic([0, 0, 12, 0, 0, 30]))
+    ds = synth_static(plan_gravity_poses(12, seed=0).q, seed=3, T_flange_sensor=T_flange_sensor,
                       gain_error=0, orientation_error=0, visit_force=0, visit_torque=0)
     f = tmp_path / "mounted.csv"
     f.write_text(format_static_csv(ds))
@@ -152,7 +153,7 @@ def test_geometry_refusal_through_cli(tmp_path):
     for j1 in range(-60, 61, 20):  # J1 spins about the vertical: rank 6/10
         rows.append(f"{j1},10,20,30,40,50,0.1,0.2,-1.6,0.01,0.02,0.0")
     one_line_error(run("gravity-fit", _write(tmp_path, "\n".join(rows) + "\n")), "rank 6/10")
-    one_line_error(run("gravity-fit", STATIC, "--holdout", "16"), "--holdout 16")
+    one_line_error(run("gravity-fit", STATIC, "--holdout", "16"), "holding out 16 poses", "(lower --holdout)")
 
 
 def test_drift_flag_reads_t_column():
@@ -207,22 +208,23 @@ def test_disturbed_row_is_named(tmp_path):
 def test_profile_compensates_the_recording(tmp_path):
     """Through the profile (mm, N units), the runtime compensator leaves the fit residuals."""
     from dentical.calibration.gravity import sensor_orientations
-    from dentical.control.wrench import T_flange_sensor_from_profile, WrenchCompensator
+    from dentical.control.wrench import WrenchCompensator
     from dentical.io.csvio import read_table
+    from dentical.kinematics.payload import T_flange_sensor_from_section
 
     prof = tmp_path / "p.toml"
     for model in ("standard", "tilt"):
         d = json.loads(run("gravity-fit", STATIC, "--model", model, "--profile", str(prof),
                            "--json").stdout)
-        sec = load_profile(prof)["gravity"]
-        comp = WrenchCompensator(GravityParams.from_profile(sec))
+        sec = load_profile(prof).require_gravity()
+        comp = WrenchCompensator(GravityParams.from_section(sec))
         t = read_table(STATIC)
-        R = sensor_orientations(t, T_flange_sensor_from_profile(sec))
+        R = sensor_orientations(t, T_flange_sensor_from_section(sec))
         res = np.array([comp.sensor_wrench(r, w) for r, w in zip(R, t.wrenches())])
         assert np.sqrt(np.mean(res[:, :3] ** 2)) == pytest.approx(d["rms_force_N"], rel=1e-9)
         assert np.sqrt(np.mean(res[:, 3:] ** 2)) == pytest.approx(d["rms_torque_Nm"], rel=1e-9)
         if model == "tilt":
-            np.testing.assert_allclose(sec["gravity_direction_base"],
+            np.testing.assert_allclose(sec.gravity_direction_base,
                                        d["gravity_direction_base"], rtol=1e-12)
 
 

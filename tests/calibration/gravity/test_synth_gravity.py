@@ -13,7 +13,7 @@ from dentical.calibration.synth_gravity import TRUE_PARAMS, synth_static
 from dentical.cli import cli
 from dentical.io.csvio import read_table
 
-DATA = Path(__file__).resolve().parents[2] / "data" / "sample_gravity"
+DATA = Path(__file__).resolve().parents[3] / "data" / "sample_gravity"
 COMMANDS = {
     "static.csv": ["--seed", "1"],
     "static_drift.csv": ["--seed", "2", "--passes", "2", "--drift"],
@@ -42,7 +42,7 @@ def test_fit_of_sample_is_close_to_truth():
     assert abs(f.params.mass - TRUE_PARAMS.mass) < 0.01 * TRUE_PARAMS.mass
     np.testing.assert_allclose(f.params.com, TRUE_PARAMS.com, atol=0.6e-3)
     np.testing.assert_allclose(f.params.force_bias, TRUE_PARAMS.force_bias, atol=0.02)
-    # the residuals are the rig's expected level (REFERENCE.md §6)
+    # the residuals are the rig's expected level (docs/gravity.md#expected-residuals-for-this-rig)
     assert 0.010 < f.rms_force < 0.035 and 0.3e-3 < f.rms_torque < 1.6e-3
 
 

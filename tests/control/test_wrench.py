@@ -1,4 +1,4 @@
-"""Runtime wrench compensation and the move to the tool tip."""
+"""Runtime wrench compensation (control.wrench) and the move to the tool tip."""
 
 from __future__ import annotations
 
@@ -8,14 +8,13 @@ from hypothesis import strategies as st
 from scipy.spatial.transform import Rotation
 
 from dentical.control.wrench import (
-    GravityParams,
+    T_sensor_tool,
     WrenchCompensator,
     compensate_wrench,
-    gravity_wrench,
     wrench_sensor_to_tool,
 )
+from dentical.kinematics.payload import GravityParams, gravity_wrench
 from dentical.kinematics.rotations import invert_transform, skew
-from tests.gravity.conftest import TRUE
 
 floats = st.floats(-1.0, 1.0)
 vec3 = st.tuples(floats, floats, floats)
@@ -43,7 +42,7 @@ def adjoint(T: np.ndarray) -> np.ndarray:
 @settings(max_examples=40, deadline=None)
 @given(seed=seeds)
 def test_tool_wrench_is_the_adjoint_dual(seed):
-    """Power is frame-invariant: the wrench at T is Ad(T_ST)ᵀ applied to the wrench at S."""
+    """Power is frame-invariant: the wrench at T is Ad(T_sensor_tool)ᵀ applied to the wrench at S."""
     T = _T(seed)
     rng = np.random.default_rng(seed + 1)
     w_S = rng.normal(size=6)
@@ -68,11 +67,11 @@ def test_force_through_the_tip_has_no_moment_there():
 
 @settings(max_examples=40, deadline=None)
 @given(seed=seeds, contact=st.tuples(*[floats] * 6))
-def test_compensation_removes_exactly_weight_and_bias(seed, contact):
+def test_compensation_removes_exactly_weight_and_bias(payload, seed, contact):
     R = Rotation.random(random_state=seed).as_matrix()
     c = np.asarray(contact)
-    measured = gravity_wrench(R, TRUE) + c
-    np.testing.assert_allclose(compensate_wrench(R, measured, TRUE), c, atol=1e-12)
+    measured = gravity_wrench(R, payload) + c
+    np.testing.assert_allclose(compensate_wrench(R, measured, payload), c, atol=1e-12)
 
 
 @settings(max_examples=40, deadline=None)
@@ -90,61 +89,30 @@ def test_per_tick_matches_batch(seed, m, com, f0, t0):
         np.testing.assert_allclose(comp.tool_wrench(form, w), batch_T, atol=1e-12)
 
 
-def test_batch_over_leading_axes(rng):
+def test_batch_over_leading_axes(rng, payload):
     R = Rotation.random(50, random_state=3).as_matrix()
     W = rng.normal(size=(50, 6))
     T = _T(5)
-    out = wrench_sensor_to_tool(compensate_wrench(R, W, TRUE), T)
+    out = wrench_sensor_to_tool(compensate_wrench(R, W, payload), T)
     for i in (0, 17, 49):
         np.testing.assert_allclose(
-            out[i], wrench_sensor_to_tool(compensate_wrench(R[i], W[i], TRUE), T), atol=1e-14
+            out[i], wrench_sensor_to_tool(compensate_wrench(R[i], W[i], payload), T), atol=1e-14
         )
 
 
-def test_params_from_profile_section():
-    sec = {"mass_kg": 0.17, "com_mm": [1.8, -2.4, 46.0], "force_bias_N": [0.04, -0.03, 0.06],
-           "torque_bias_Nm": [0.002, -0.001, 0.0006]}
-    p = GravityParams.from_profile(sec)
-    assert p.mass == 0.17
-    np.testing.assert_allclose(p.com, [0.0018, -0.0024, 0.046])
-    assert p.gravity_base == (0.0, 0.0, -9.80665)
-    import pytest
-
-    from dentical.errors import InputError
-
-    with pytest.raises(InputError, match="no mass_kg"):
-        GravityParams.from_profile({})
-    with pytest.raises(InputError, match="com_mm must be a list of 3"):
-        GravityParams.from_profile({**sec, "com_mm": [1, 2]})
+def test_sensor_tool_composes_with_the_mount():
+    """``T_flange_sensor · T_sensor_tool = T_flange_tool``: the tool frame seen from S."""
+    T_FS, T_FT = _T(11), _T(12)
+    T = T_sensor_tool(T_FS, T_FT)
+    np.testing.assert_allclose(T_FS @ T, T_FT, atol=1e-14)
+    np.testing.assert_allclose(T[3], [0, 0, 0, 1])
 
 
-def test_sensor_mount_from_profile():
-    from dentical.control.wrench import T_flange_sensor_from_profile
-
-    T = T_flange_sensor_from_profile({"sensor_mount": [0, 0, 12, 0, 0, 90]})
-    np.testing.assert_allclose(T[:3, 3], [0, 0, 0.012])
-    np.testing.assert_allclose(T[:3, :3] @ [1, 0, 0], [0, 1, 0], atol=1e-15)
-    np.testing.assert_allclose(T_flange_sensor_from_profile({}), np.eye(4))
-
-
-def test_params_from_profile_refuses_nonsense():
-    import pytest
-
-    from dentical.control.wrench import T_flange_sensor_from_profile
-    from dentical.errors import InputError
-
-    sec = {"mass_kg": 0.17, "com_mm": [1.8, -2.4, 46.0], "force_bias_N": [0.04, -0.03, 0.06],
-           "torque_bias_Nm": [0.002, -0.001, 0.0006]}
-    for bad, match in (
-        ({"mass_kg": -0.1}, "not positive"),
-        ({"mass_kg": "heavy"}, "mass_kg must be a number"),
-        ({"com_mm": [1, "x", 3]}, "com_mm must be a list of 3"),
-        ({"torque_bias_Nm": [0, 0, float("nan")]}, "torque_bias_Nm must be"),
-        ({"gravity_direction_base": [0, 0, 0]}, "zero vector"),
-    ):
-        with pytest.raises(InputError, match=match):
-            GravityParams.from_profile({**sec, **bad})
-    with pytest.raises(InputError, match="sensor_mount must be a list of 6"):
-        T_flange_sensor_from_profile({"sensor_mount": [0, 0, 12]})
-    p = GravityParams.from_profile({**sec, "gravity_direction_base": [0.0, 0.01, -1.0]})
-    np.testing.assert_allclose(np.linalg.norm(p.gravity_base), 9.80665)
+def test_compensator_keyword_and_identity_tool(payload):
+    """Without a tool frame the tip is the sensor origin; the keyword names the transform."""
+    R = Rotation.random(random_state=4).as_matrix()
+    w = tuple(np.random.default_rng(4).normal(size=6))
+    a = WrenchCompensator(payload)
+    b = WrenchCompensator(payload, T_sensor_tool=np.eye(4))
+    np.testing.assert_allclose(a.tool_wrench(R, w), a.sensor_wrench(R, w), atol=1e-15)
+    np.testing.assert_allclose(b.tool_wrench(R, w), a.tool_wrench(R, w), atol=1e-15)
