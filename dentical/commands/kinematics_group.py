@@ -46,6 +46,28 @@ def _print_wide(renderable, width: int = 100) -> None:
     con.print(renderable)
 
 
+def _progress(long: bool = True):
+    """A context giving ``step(message)``: each stage of a job shown on stderr, a spinner on a
+    terminal; elsewhere (a pipe, a log) one line per stage with its time, if ``long``."""
+    import contextlib
+    import sys
+    import time
+
+    @contextlib.contextmanager
+    def run():
+        t0 = time.perf_counter()
+        if sys.stderr.isatty():
+            with _err_console().status("kinematics check …") as status:
+                yield lambda msg: status.update(f"kinematics check: {msg} …")
+        elif long:
+            yield lambda msg: click.echo(f"dentical: {time.perf_counter() - t0:6.1f} s  {msg}",
+                                         err=True)
+        else:
+            yield lambda msg: None
+
+    return run()
+
+
 def _err_console():
     """Progress spinners go to stderr, so stdout stays clean for --json and pipes."""
     from rich.console import Console
@@ -264,11 +286,14 @@ def _sci(v: float, digits: int = 1) -> str:
               help="Number of random configurations within the joint limits.")
 @click.option("--seed", type=SEED, default=0, show_default=True,
               help="Random seed (a non-negative integer).")
+@click.option("--symbolic/--no-symbolic", default=None,
+              help="Include the sympy-generated code. Default: yes, unless it is not derived yet "
+                   "and deriving it (an arm of more than 7 joints) would take minutes.")
 @robot_model_option
 @trf_option
 @json_option
 @output_option()
-def check_cmd(n, seed, robot_model, trf, as_json, output):
+def check_cmd(n, seed, symbolic, robot_model, trf, as_json, output):
     """Cross-check FK and Jacobians: numpy, Pinocchio, sympy-generated code, finite differences.
 
     Exits 1 if any deviation exceeds its tolerance: FK 1e-9 mm and 1e-12 (rotation entries);
@@ -278,12 +303,21 @@ def check_cmd(n, seed, robot_model, trf, as_json, output):
     check_outputs({"-o": output}, inputs=[robot_model])
     robot = _robot(robot_model)
     T_flange_tool = _T_flange_tool(trf)
+    from dentical.kinematics import symbolic as S
     from dentical.kinematics.check import check_kinematics
 
-    err = _err_console()
-    with err.status("kinematics check …") as status:
-        result = check_kinematics(robot, T_flange_tool, n=n, seed=seed,
-                                  on_step=lambda msg: status.update(f"kinematics check: {msg} …"))
+    methods = ["numpy", "pinocchio"]
+    if symbolic is None and robot.dh is not None:
+        symbolic = robot.n <= S.QUICK_DERIVATION_JOINTS or S.is_derived(robot)
+        if not symbolic:
+            warn(f"symbolic skipped: deriving a {robot.n}-joint arm with sympy takes minutes "
+                 "(--symbolic derives it once and caches it)")
+    if symbolic or (symbolic is None and robot.dh is None):
+        methods.append("symbolic")
+    slow = n > 20_000 or ("symbolic" in methods and robot.dh is not None and not S.is_derived(robot))
+    with _progress(long=slow) as step:
+        result = check_kinematics(robot, T_flange_tool, n=n, seed=seed, methods=tuple(methods),
+                                  on_step=step)
     for note in result.notes:
         warn(note)
     deliver(output, as_json, result.to_dict(), lambda: _print_wide(_check_table(result)))

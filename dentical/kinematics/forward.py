@@ -102,10 +102,38 @@ def _compose(R: np.ndarray, p: np.ndarray, T: np.ndarray) -> np.ndarray:
     return out
 
 
+#: configurations per block in batch FK: big enough to amortise numpy's per-call cost, small
+#: enough that the per-joint (3, N) temporaries stay in cache and memory stays flat
+FK_BLOCK = 16_384
+
+
 def T_base_flange(robot: SerialRobot, q: np.ndarray) -> np.ndarray:
-    """Flange frame (FRF) in the base frame, shape (..., 4, 4), metres."""
-    R, p = joint_frames(robot, q)
-    return _compose(R[..., -1, :, :], p[..., -1, :], robot.T_last_flange)
+    """Flange frame (FRF) in the base frame, shape (..., 4, 4), metres.
+
+    Only the last joint frame is kept (no stack of every frame), in blocks of
+    :data:`FK_BLOCK` configurations, so a million configurations take about 50 bytes of
+    temporaries each beyond the result.
+    """
+    q = _as_q(robot, q)
+    batch = q.shape[:-1]
+    qf = q.reshape(-1, robot.n)
+    out = np.zeros((len(qf), 4, 4))
+    out[:, 3, 3] = 1.0
+    T_lf = robot.T_last_flange
+    identity_tail = np.array_equal(T_lf, np.eye(4))
+    for s in range(0, len(qf), FK_BLOCK):
+        theta = (qf[s : s + FK_BLOCK] + robot.offsets).T
+        Rs, ps = joint_frames_soa(robot, theta)
+        cols, p = Rs[-1], ps[-1]  # columns of R_base_last, each (3, N), and its origin (3, N)
+        block = out[s : s + FK_BLOCK]
+        if identity_tail:
+            for j in range(3):
+                block[:, :3, j] = cols[j].T
+            block[:, :3, 3] = p.T
+        else:
+            R = np.stack(cols, axis=-1).transpose(1, 0, 2)  # (N, 3, 3)
+            block[:] = _compose(R, p.T, T_lf)
+    return out.reshape(batch + (4, 4))
 
 
 def T_flange_tool_from_trf(trf: np.ndarray | None) -> np.ndarray:

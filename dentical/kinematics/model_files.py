@@ -34,6 +34,7 @@ from pathlib import Path
 import numpy as np
 
 from dentical.errors import InputError
+from dentical.io.csvio import MAX_JOINTS
 from dentical.io.units import DEG, MM
 from dentical.kinematics.robot import SerialRobot, meca500_r3
 from dentical.kinematics.rotations import matrix_from_z_axis, transform_from, urdf_rpy_from_matrix
@@ -146,12 +147,20 @@ def load_robot_model(path: str | Path | None) -> SerialRobot:
     p = Path(path)
     if not p.exists():
         raise InputError(f"{path}: no such robot model file")
+    if p.is_dir():
+        raise InputError(f"{path}: is a directory, expected a robot model file")
     suffix = p.suffix.lower()
     if suffix == ".toml":
-        return robot_from_dh_toml(p)
-    if suffix in (".urdf", ".xml"):
-        return robot_from_urdf(p)
-    raise InputError(f"{path}: robot model must be a DH table (.toml) or a URDF (.urdf)")
+        robot = robot_from_dh_toml(p)
+    elif suffix in (".urdf", ".xml"):
+        robot = robot_from_urdf(p)
+    else:
+        raise InputError(f"{path}: robot model must be a DH table (.toml) or a URDF (.urdf)")
+    if robot.n > MAX_JOINTS:
+        # the joint columns of recordings stop at j{MAX_JOINTS}: one limit for models and files
+        raise InputError(f"{path}: {robot.n} joints; dentical handles serial arms of up to "
+                         f"{MAX_JOINTS} joints")
+    return robot
 
 
 # --- URDF ------------------------------------------------------------------------------------

@@ -357,6 +357,21 @@ def generated_module(robot: SerialRobot, *, use_cache: bool = True) -> ModuleTyp
 _LOADED: dict[str, ModuleType] = {}
 
 
+#: arms with more joints than this take minutes to derive with sympy (7 joints: about 30 s)
+QUICK_DERIVATION_JOINTS = 7
+
+
+def is_derived(robot: SerialRobot) -> bool:
+    """True when the generated module for ``robot`` is shipped or cached (no sympy needed)."""
+    key = dh_hash(robot)
+    if key in _LOADED or (cache_dir() / f"kinematics-{key}.py").exists():
+        return True
+    for path in SHIPPED.values():
+        if path.exists() and f"DH_HASH = {key!r}" in path.read_text(encoding="utf-8"):
+            return True
+    return False
+
+
 def _find_or_derive(robot: SerialRobot, key: str, use_cache: bool) -> ModuleType:
     if use_cache:
         for path in SHIPPED.values():

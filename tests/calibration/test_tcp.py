@@ -6,7 +6,6 @@ import math
 
 import numpy as np
 import pytest
-from calib_touches import PIVOT, TIP, touches
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.spatial.transform import Rotation
@@ -21,7 +20,7 @@ from dentical.calibration.tcp import (
 from dentical.errors import GeometryError
 
 
-def test_exact_recovery_noise_free(rng):
+def test_exact_recovery_noise_free(rng, touches, TIP, PIVOT):
     T = touches(rng, 12)
     res = solve_tcp(T)
     assert np.allclose(res.tcp, TIP, atol=1e-12)
@@ -37,7 +36,7 @@ def test_exact_recovery_noise_free(rng):
     seed=st.integers(0, 2**31),
     n=st.integers(4, 40),
 )
-def test_exact_recovery_property(tip, pivot, seed, n):
+def test_exact_recovery_property(tip, pivot, seed, n, touches):
     rng = np.random.default_rng(seed)
     T = touches(rng, n, tip=np.array(tip), pivot=np.array(pivot), tilt=0.6)
     try:
@@ -48,7 +47,7 @@ def test_exact_recovery_property(tip, pivot, seed, n):
     assert np.allclose(res.pivot, pivot, atol=1e-10)
 
 
-def test_matches_generic_stacked_lstsq(rng):
+def test_matches_generic_stacked_lstsq(rng, touches):
     T = touches(rng, 15, sigma=0.05e-3)
     R, p = T[:, :3, :3], T[:, :3, 3]
     A = np.zeros((45, 6))
@@ -68,7 +67,7 @@ def test_matches_generic_stacked_lstsq(rng):
     assert np.allclose(M, 15 * (np.eye(3) - Rbar.T @ Rbar), atol=1e-12)
 
 
-def test_covariance_matches_monte_carlo():
+def test_covariance_matches_monte_carlo(touches, TIP):
     """Predicted 1σ (from σ̂) against the spread of 1500 noisy repeats, within 20 %."""
     rng = np.random.default_rng(7)
     T0 = touches(rng, 12)
@@ -96,7 +95,7 @@ def test_covariance_matches_monte_carlo():
     assert np.all(np.abs(tips.mean(0) - TIP) < 4 * np.sqrt(np.diag(mc) / len(tips)))
 
 
-def test_all_pose_beats_subtract_first_and_is_order_free():
+def test_all_pose_beats_subtract_first_and_is_order_free(touches):
     rng = np.random.default_rng(3)
     T0 = touches(rng, 8)
     R, p0 = T0[:, :3, :3], T0[:, :3, 3]
@@ -114,13 +113,13 @@ def test_all_pose_beats_subtract_first_and_is_order_free():
     )
 
 
-def test_fewer_than_three_poses_refused(rng):
+def test_fewer_than_three_poses_refused(rng, touches):
     with pytest.raises(GeometryError, match="at least 3"):
         solve_tcp(touches(rng, 2))
 
 
 @pytest.mark.parametrize("axis", [(0, 0, 1), (1, 0, 0), (0.3, -0.5, 0.81)])
-def test_one_axis_rotations_are_rank_deficient(rng, axis):
+def test_one_axis_rotations_are_rank_deficient(rng, axis, TIP, PIVOT):
     u = np.array(axis, float) / np.linalg.norm(axis)
     R0 = Rotation.from_euler("X", 180, degrees=True).as_matrix()
     R = R0 @ Rotation.from_rotvec(np.outer(np.linspace(-1.2, 1.2, 9), u)).as_matrix()
@@ -136,7 +135,7 @@ def test_one_axis_rotations_are_rank_deficient(rng, axis):
     assert "\n" not in msg
 
 
-def test_one_orientation_refused_as_such(rng):
+def test_one_orientation_refused_as_such(rng, touches):
     # every pose with the same orientation: nothing about the tip is observable, and the
     # message must not pretend there was a rotation axis
     T = np.repeat(touches(rng, 1), 5, axis=0)
@@ -145,14 +144,14 @@ def test_one_orientation_refused_as_such(rng):
         solve_tcp(T)
 
 
-def test_absurd_positions_refused(rng):
+def test_absurd_positions_refused(rng, touches):
     T = touches(rng, 6)
     T[3, :3, 3] = [1e300, 0.0, 0.0]  # 1e303 mm: overflowed before, now a one-line refusal
     with pytest.raises(GeometryError, match="row 3: flange position .* not a robot pose"):
         solve_tcp(T)
 
 
-def test_tip_at_the_flange_is_flagged(rng):
+def test_tip_at_the_flange_is_flagged(rng, touches, TIP):
     # positions in metres read as mm: every length is 1000 times too small, the fit is exact
     # (the problem is linear) and only the implausible tip gives it away
     T = touches(rng, 12, sigma=0.03e-3)
@@ -164,12 +163,12 @@ def test_tip_at_the_flange_is_flagged(rng):
     assert not any("flange origin" in w for w in solve_tcp(touches(rng, 12)).warnings)
 
 
-def test_good_verdict_on_few_poses_says_so(rng):
+def test_good_verdict_on_few_poses_says_so(rng, touches):
     res = solve_tcp(touches(rng, 4, sigma=0.005e-3, tilt=0.8))
     assert res.verdict().startswith("good") and "only 4 poses" in res.verdict()
 
 
-def test_small_spread_refused_unless_forced(rng):
+def test_small_spread_refused_unless_forced(rng, touches, TIP):
     T = touches(rng, 10, tilt=0.04, sigma=1e-6)
     spread = max_rotation_between(T[:, :3, :3])
     assert spread < math.radians(15)
@@ -181,14 +180,14 @@ def test_small_spread_refused_unless_forced(rng):
     assert np.allclose(res.tcp, TIP, atol=1e-3)
 
 
-def test_few_poses_and_large_sigma_warn(rng):
+def test_few_poses_and_large_sigma_warn(rng, touches):
     res = solve_tcp(touches(rng, 4, sigma=0.2e-3))
     assert any("only 4 poses" in w for w in res.warnings)
     assert any("over 0.1 mm" in w for w in res.warnings)
     assert res.verdict().startswith("poor")
 
 
-def test_near_one_axis_set_is_poor_with_advice():
+def test_near_one_axis_set_is_poor_with_advice(TIP, PIVOT):
     rng = np.random.default_rng(5)
     u = np.array([0, 0, 1.0])
     R0 = Rotation.from_euler("X", 180, degrees=True)
@@ -223,7 +222,7 @@ def test_max_rotation_between_brute_force(rng):
 
 
 @pytest.mark.parametrize("seed", [0, 1, 2, 3, 4])
-def test_robust_with_a_third_bad(seed):
+def test_robust_with_a_third_bad(seed, touches, TIP):
     rng = np.random.default_rng(100 + seed)
     bad = rng.choice(12, 4, replace=False)
     T = touches(rng, 12, sigma=0.03e-3, bad=bad)
@@ -240,7 +239,7 @@ def test_robust_with_a_third_bad(seed):
     assert plain.n_used == 12 and np.linalg.norm(plain.tcp - TIP) > np.linalg.norm(rob.tcp - TIP)
 
 
-def test_robust_large_set_a_third_bad():
+def test_robust_large_set_a_third_bad(touches, TIP):
     rng = np.random.default_rng(11)
     n = 3000
     bad = rng.choice(n, n // 3, replace=False)
@@ -250,7 +249,7 @@ def test_robust_large_set_a_third_bad():
     assert len(np.setxor1d(rob.outliers, bad)) <= 0.01 * n
 
 
-def test_robust_rarely_rejects_clean_poses():
+def test_robust_rarely_rejects_clean_poses(touches):
     rng = np.random.default_rng(12)
     rejected = 0
     for _ in range(60):
@@ -258,13 +257,13 @@ def test_robust_rarely_rejects_clean_poses():
     assert rejected / (60 * 12) < 0.02
 
 
-def test_fixed_threshold(rng):
+def test_fixed_threshold(rng, touches):
     T = touches(rng, 12, sigma=0.03e-3, bad=[2, 7], slip=(0.5e-3, 0.6e-3))
     assert set(solve_tcp(T, robust=True, threshold=0.3e-3).outliers) == {2, 7}
     assert len(solve_tcp(T, robust=True, threshold=1e-3).outliers) == 0
 
 
-def test_covariance_of_pivot_block_consistent(rng):
+def test_covariance_of_pivot_block_consistent(rng, touches):
     res = solve_tcp(touches(rng, 12, sigma=0.03e-3))
     assert np.allclose(res.cov, res.cov.T, atol=1e-22)
     assert np.all(np.linalg.eigvalsh(res.cov) > 0)
@@ -279,7 +278,7 @@ def test_constants_documented_values():
     assert tcpmod.MEDIAN_CHI3 == pytest.approx(chi.median(3), rel=1e-5)
 
 
-def test_leverages_are_hat_matrix_block_traces(rng):
+def test_leverages_are_hat_matrix_block_traces(rng, touches):
     T = touches(rng, 9, sigma=0.03e-3)
     R = T[:, :3, :3]
     A = np.zeros((27, 6))

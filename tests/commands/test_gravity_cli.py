@@ -7,9 +7,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from click.testing import CliRunner
 
-from dentical.cli import cli
 from dentical.io.profile import load_profile
 from dentical.kinematics.payload import GravityParams
 
@@ -19,20 +17,11 @@ KEYS = {"mass_kg", "com_mm", "force_bias_N", "torque_bias_Nm", "sigma", "rms_for
         "rms_torque_Nm", "max_force_N", "condition", "rank", "n_rows"}
 
 
-def run(*args):
-    return CliRunner().invoke(cli, list(args))
 
 
-def one_line_error(res, *fragments):
-    assert res.exit_code == 2, res.output
-    err = res.stderr.strip()
-    assert err.startswith("dentical: error: ") and "\n" not in err, err
-    assert "Traceback" not in res.output
-    for f in fragments:
-        assert f in err, err
 
 
-def test_fit_json_contract():
+def test_fit_json_contract(run):
     res = run("gravity-fit", STATIC, "--json")
     assert res.exit_code == 0, res.stderr
     d = json.loads(res.stdout)
@@ -43,7 +32,7 @@ def test_fit_json_contract():
     assert 0.165 < d["mass_kg"] < 0.175 and abs(d["com_mm"][2] - 46.0) < 1.0
 
 
-def test_fit_tilt_and_holdout_keys():
+def test_fit_tilt_and_holdout_keys(run):
     d = json.loads(run("gravity-fit", STATIC, "--model", "tilt", "--holdout", "3", "--json").stdout)
     assert "tilt_deg" in d and "tilt_deg" in d["sigma"] and d["tilt_deg"] < 1.0
     h = d["holdout"]
@@ -51,7 +40,7 @@ def test_fit_tilt_and_holdout_keys():
     assert {"rms_force_N", "rms_torque_Nm", "max_force_N"} <= set(h)
 
 
-def test_fit_outputs_profile_plot_and_report(tmp_path):
+def test_fit_outputs_profile_plot_and_report(tmp_path, run):
     prof, png, rep = tmp_path / "p.toml", tmp_path / "r.png", tmp_path / "r.json"
     res = run("gravity-fit", STATIC, "--profile", str(prof), "--plot", str(png), "-o", str(rep))
     assert res.exit_code == 0, res.stderr
@@ -67,7 +56,7 @@ def test_fit_outputs_profile_plot_and_report(tmp_path):
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 
-def test_pose_columns_give_the_same_fit(tmp_path):
+def test_pose_columns_give_the_same_fit(tmp_path, run):
     """The same samples given as flange poses (mm, deg) instead of joints."""
     from dentical.io.csvio import read_table
     from dentical.kinematics.forward import T_base_flange
@@ -91,7 +80,7 @@ def test_pose_columns_give_the_same_fit(tmp_path):
     np.testing.assert_allclose(b["com_mm"], a["com_mm"], atol=1e-6)
 
 
-def test_sensor_mount_option(tmp_path):
+def test_sensor_mount_option(tmp_path, run, one_line_error):
     """Data recorded with the sensor turned 30° on the flange: the mount recovers the truth."""
     from dentical.calibration.gravity_plan import plan_gravity_poses
     from dentical.calibration.synth_gravity import format_static_csv, synth_static
@@ -127,7 +116,7 @@ def _cell(tmp_path, line: int, col: int, value: str) -> str:
     return _write(tmp_path, "\n".join(lines) + "\n", f"bad{line}_{col}.csv")
 
 
-def test_csv_errors(tmp_path):
+def test_csv_errors(tmp_path, run, one_line_error):
     one_line_error(run("gravity-fit", str(tmp_path / "nope.csv")), "no such file")
     p = _write(tmp_path, "j1,j2,j3,j4,j5,j6,fx,fy,fz\n" + "0,0,0,0,0,0,1,2,3\n" * 4)
     one_line_error(run("gravity-fit", p), "missing column(s) tx, ty, tz")
@@ -148,7 +137,7 @@ def test_csv_errors(tmp_path):
     one_line_error(run("gravity-fit", _cell(tmp_path, 4, 0, " ")), "line 5: the pose column is empty")
 
 
-def test_geometry_refusal_through_cli(tmp_path):
+def test_geometry_refusal_through_cli(tmp_path, run, one_line_error):
     rows = ["j1,j2,j3,j4,j5,j6,fx,fy,fz,tx,ty,tz"]
     for j1 in range(-60, 61, 20):  # J1 spins about the vertical: rank 6/10
         rows.append(f"{j1},10,20,30,40,50,0.1,0.2,-1.6,0.01,0.02,0.0")
@@ -156,13 +145,13 @@ def test_geometry_refusal_through_cli(tmp_path):
     one_line_error(run("gravity-fit", STATIC, "--holdout", "16"), "holding out 16 poses", "(lower --holdout)")
 
 
-def test_drift_flag_reads_t_column():
+def test_drift_flag_reads_t_column(run):
     d = json.loads(run("gravity-fit", str(DATA / "static_drift.csv"), "--drift", "--json").stdout)
     assert "drift" in d and d["n_params"] == 16
     assert abs(d["drift"]["force_mN_per_min"][2] - 4.0) < 4 * d["drift"]["sigma_force_mN_per_min"][2]
 
 
-def test_plan_csv_json_and_errors(tmp_path):
+def test_plan_csv_json_and_errors(tmp_path, run, one_line_error):
     out = tmp_path / "plan.csv"
     res = run("gravity-plan", "-k", "8", "--seed", "2", "-o", str(out))
     assert res.exit_code == 0, res.stderr
@@ -179,7 +168,7 @@ def test_plan_csv_json_and_errors(tmp_path):
     one_line_error(run("gravity-plan", "-o", str(tmp_path / "no" / "x.csv")), "does not exist")
 
 
-def test_plan_then_fit_round_trip(tmp_path):
+def test_plan_then_fit_round_trip(tmp_path, run):
     """A planned CSV, with wrenches recorded (here simulated), fits with the plan's quality."""
     from dentical.calibration.synth_gravity import format_static_csv, synth_static
 
@@ -192,7 +181,7 @@ def test_plan_then_fit_round_trip(tmp_path):
     assert d["condition"] < 3 and d["verdict"] in ("good", "usable")
 
 
-def test_disturbed_row_is_named(tmp_path):
+def test_disturbed_row_is_named(tmp_path, run):
     """A sample 0.3 N off (a bump) is flagged by file and line; the fit still runs."""
     lines = Path(STATIC).read_text().splitlines()
     cells = lines[7].split(",")
@@ -205,7 +194,7 @@ def test_disturbed_row_is_named(tmp_path):
     assert "line 8" not in run("gravity-fit", STATIC).stderr
 
 
-def test_profile_compensates_the_recording(tmp_path):
+def test_profile_compensates_the_recording(tmp_path, run):
     """Through the profile (mm, N units), the runtime compensator leaves the fit residuals."""
     from dentical.calibration.gravity import sensor_orientations
     from dentical.control.wrench import WrenchCompensator
@@ -228,7 +217,7 @@ def test_profile_compensates_the_recording(tmp_path):
                                        d["gravity_direction_base"], rtol=1e-12)
 
 
-def test_pose_column_groups_revisits_with_jitter(tmp_path):
+def test_pose_column_groups_revisits_with_jitter(tmp_path, run):
     """Joint angles that jitter by 0.001 deg between passes: the pose column keeps one pose."""
     lines = (DATA / "static_drift.csv").read_text().splitlines()
     out = [lines[0]]
@@ -249,7 +238,7 @@ def test_pose_column_groups_revisits_with_jitter(tmp_path):
     assert png.read_bytes()[:4] == b"\x89PNG"
 
 
-def test_units_mistakes_are_caught(tmp_path):
+def test_units_mistakes_are_caught(tmp_path, run, one_line_error):
     text = Path(STATIC).read_text()
     one_line_error(run("gravity-fit", _write(tmp_path, text.replace("_Nmm", ""), "nmm.csv")),
                    "centre of mass", "torque units")
@@ -263,12 +252,12 @@ def test_units_mistakes_are_caught(tmp_path):
     assert json.loads(res.stdout)["verdict"] == "poor"
 
 
-def test_plan_refuses_impossible_margins_and_limits():
+def test_plan_refuses_impossible_margins_and_limits(run, one_line_error):
     one_line_error(run("gravity-plan", "--margin-deg", "200"), "no range for joint 1")
     one_line_error(run("gravity-plan", "--max-tool-up-deg", "5"), "raise the tool-up limit")
 
 
-def test_dash_output_is_the_machine_readable_result_alone(tmp_path):
+def test_dash_output_is_the_machine_readable_result_alone(tmp_path, run, one_line_error):
     res = run("gravity-fit", STATIC, "-o", "-")
     assert res.exit_code == 0 and json.loads(res.stdout)["n_rows"] == 16
     res = run("gravity-plan", "-k", "5", "-o", "-")
@@ -276,7 +265,7 @@ def test_dash_output_is_the_machine_readable_result_alone(tmp_path):
     one_line_error(run("gravity-plan", "-k", "5", "-o", "-", "--json"), "standard output")
 
 
-def test_plan_profile_without_axis_is_an_error(tmp_path):
+def test_plan_profile_without_axis_is_an_error(tmp_path, run, one_line_error):
     """--profile is read for its [axis] TRF: silently planning for the flange would misplace the box."""
     prof = tmp_path / "p.toml"
     prof.write_text("[meta]\nx = 1\n")

@@ -453,3 +453,22 @@ def test_urdf_export_escapes_the_name(tmp_path):
     robot = dataclasses.replace(meca500_r3(), name='arm "A" & <B>')
     path = write(tmp_path, "q.urdf", urdf_from_robot(robot))
     assert robot_from_urdf(path).name == 'arm "A" & <B>'
+
+
+def test_models_and_recordings_share_one_joint_limit(tmp_path):
+    """A model with more joints than a recording can name is refused at load, not later."""
+    from dentical.io.csvio import MAX_JOINTS, read_table
+    from dentical.kinematics.model_files import load_robot_model
+
+    def model(n):
+        f = tmp_path / f"arm{n}.toml"
+        f.write_text("".join("[[joint]]\nalpha_deg = 0\na_mm = 10\nd_mm = 0\n" for _ in range(n)))
+        return f
+
+    assert load_robot_model(model(MAX_JOINTS)).n == MAX_JOINTS
+    with pytest.raises(InputError, match=f"{MAX_JOINTS + 1} joints; .* up to {MAX_JOINTS} joints"):
+        load_robot_model(model(MAX_JOINTS + 1))
+    csv = tmp_path / "q.csv"
+    csv.write_text(",".join(f"j{i}" for i in range(1, MAX_JOINTS + 1)) + "\n"
+                   + ",".join("0" for _ in range(MAX_JOINTS)) + "\n")
+    assert read_table(csv).joints(MAX_JOINTS).shape == (1, MAX_JOINTS)

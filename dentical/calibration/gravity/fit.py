@@ -107,24 +107,29 @@ def fit_gravity(
     ho_poses = holdout_poses(holdout, int(poses.max()) + 1 if len(poses) else 0)
     fit_mask = ~np.isin(poses, ho_poses)
     rows, held = np.flatnonzero(fit_mask), np.flatnonzero(~fit_mask)
+    # every row in the fit (no hold-out): views, not copies of a million-row recording
+
+    def fitted(a):
+        return a if not len(held) else a[rows]
+
     context = f"after holding out {holdout} poses" if holdout else ""
 
     g_B = np.asarray(gravity_base, float)
     g = gravity_in_sensor(R_BS, g_B)
     if pose_of_row is not None:
         check_pose_orientations(g, poses)
-    n_dirs = check_directions(g[rows], context)
+    n_dirs = check_directions(fitted(g), context)
     tt, t_ref = None, 0.0
     if drift:
         tt_all = np.asarray(t, float)
         t_ref = float(np.mean(tt_all[rows]))
         tt = tt_all - t_ref
-    t_fit = None if tt is None else tt[rows]
-    visit = pose_visits(poses[rows])
+    t_fit = None if tt is None else fitted(tt)
+    visit = pose_visits(fitted(poses))
     if model == "standard":
-        sol = fit_standard(g[rows], W[rows], t_fit, g_B, context, max_condition, visit)
+        sol = fit_standard(fitted(g), fitted(W), t_fit, g_B, context, max_condition, visit)
     else:
-        sol = fit_tilt(R_BS[rows], W[rows], t_fit, g_B, context, max_condition,
+        sol = fit_tilt(fitted(R_BS), fitted(W), t_fit, g_B, context, max_condition,
                        noise_force, noise_torque, visit)
     drift_rates = None if sol.drift is None else {**sol.drift, "t_ref": t_ref}
 
@@ -162,7 +167,7 @@ def fit_gravity(
         n_params=n_params,
         condition=sol.condition,
         n_rows=n,
-        n_poses=int(np.count_nonzero(np.bincount(poses[rows]))),
+        n_poses=int(np.count_nonzero(np.bincount(fitted(poses)))),
         n_directions=n_dirs,
         fit_rows=rows,
         pose_of_row=poses,

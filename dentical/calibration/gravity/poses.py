@@ -49,7 +49,8 @@ def group_poses(R_BS: np.ndarray, decimals: int = 7) -> np.ndarray:
     ndarray of int, shape (N,)
         Poses numbered 0, 1, ... in order of first appearance.
     """
-    key9 = np.round(np.asarray(R_BS, float).reshape(len(R_BS), 9), decimals)
+    # rounded to 10^-decimals as integers-valued floats (rint of a product: no division)
+    key9 = np.rint(np.asarray(R_BS, float).reshape(len(R_BS), 9) * 10.0**decimals)
     # one float per row: equal rows give bit-equal keys (element-wise ops, fixed order), and
     # distinct rounded rows collide only by accident of measure zero; far faster than
     # np.unique(axis=0) on 100 000 rows

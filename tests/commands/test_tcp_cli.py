@@ -7,9 +7,6 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from click.testing import CliRunner
-
-from dentical.cli import cli
 
 DATA = Path(__file__).resolve().parents[2] / "data" / "sample_poses"
 TRUTH = json.loads((DATA / "truth.json").read_text())
@@ -18,19 +15,11 @@ KEYS = {"tcp", "pivot", "rms", "max", "residuals", "sigma_tcp", "cov_tcp", "cond
         "max_rotation_deg", "outliers", "n_poses", "settrf"}
 
 
-def run(*args, input=None):
-    return CliRunner().invoke(cli, [str(a) for a in args], input=input)
 
 
-def one_line_error(result):
-    assert result.exit_code == 2, result.output
-    text = result.stderr.strip()
-    assert text.startswith("dentical: error: ") and "\n" not in text, text
-    assert "Traceback" not in result.output
-    return text
 
 
-def test_json_keys_and_values_sample_12():
+def test_json_keys_and_values_sample_12(run):
     r = run("tcp", DATA / "tcp_long_12.csv", "--json")
     assert r.exit_code == 0, r.output
     doc = json.loads(r.stdout)
@@ -47,13 +36,13 @@ def test_json_keys_and_values_sample_12():
     assert doc["settrf"] == "SetTrf({:.3f},{:.3f},{:.3f},0,0,0)".format(*tip)
 
 
-def test_joints_csv_gives_the_same_tip():
+def test_joints_csv_gives_the_same_tip(run):
     a = json.loads(run("tcp", DATA / "tcp_long_12.csv", "--json").stdout)
     b = json.loads(run("tcp", DATA / "tcp_long_12_joints.csv", "--json").stdout)
     assert np.allclose(a["tcp"], b["tcp"], atol=1e-3)  # both files are rounded to 1e-6
 
 
-def test_unit_suffixes_and_stdin():
+def test_unit_suffixes_and_stdin(run):
     text = (DATA / "tcp_long_12.csv").read_text().splitlines()
     rows = [ln for ln in text if ln and not ln.startswith("#")][1:]
     conv = ["x_m,y_m,z_m,alpha_rad,beta_rad,gamma_rad"]
@@ -66,21 +55,21 @@ def test_unit_suffixes_and_stdin():
     assert np.allclose(json.loads(r.stdout)["tcp"], ref["tcp"], atol=1e-9)
 
 
-def test_human_output_has_verdict_and_settrf():
+def test_human_output_has_verdict_and_settrf(run):
     r = run("tcp", DATA / "tcp_long_12.csv")
     assert r.exit_code == 0
     assert "verdict: good: 1σ" in r.stdout
     assert "SetTrf(79.8" in r.stdout and "principal 1σ" in r.stdout
 
 
-def test_four_pose_set_warns_few_poses():
+def test_four_pose_set_warns_few_poses(run):
     r = run("tcp", DATA / "tcp_4pose.csv", "--json")
     assert r.exit_code == 0
     assert "only 4 poses" in r.stderr
     json.loads(r.stdout)  # warnings never pollute the JSON
 
 
-def test_outlier_set_default_flags_robust_rejects():
+def test_outlier_set_default_flags_robust_rejects(run):
     bad = TRUTH["outlier_rows"]
     r = run("tcp", DATA / "tcp_outliers_12.csv", "--json")
     doc = json.loads(r.stdout)
@@ -92,7 +81,7 @@ def test_outlier_set_default_flags_robust_rejects():
     assert np.linalg.norm(np.array(doc["tcp"]) - TRUTH["tips_mm"]["long"]) > 0.2
 
 
-def test_output_profile_and_plot(tmp_path):
+def test_output_profile_and_plot(tmp_path, run):
     out, prof, png = tmp_path / "r.json", tmp_path / "p.toml", tmp_path / "res.png"
     r = run("tcp", DATA / "tcp_long_12.csv", "-o", out, "--profile", prof, "--name", "long",
             "--plot", png)
@@ -120,7 +109,7 @@ def test_output_profile_and_plot(tmp_path):
     assert r.exit_code == 0 and json.loads(r.stdout)["settrf"] == "SetTrf(79.900,0.100,77.900,0,0,0)"
 
 
-def test_output_failure_leaves_old_file(tmp_path, monkeypatch):
+def test_output_failure_leaves_old_file(tmp_path, monkeypatch, run):
     out = tmp_path / "r.json"
     out.write_text("old")
     import dentical.io.atomic as atomic
@@ -146,14 +135,14 @@ def test_output_failure_leaves_old_file(tmp_path, monkeypatch):
         ("", "empty file"),
     ],
 )
-def test_bad_csv_one_line_errors(tmp_path, content, expect):
+def test_bad_csv_one_line_errors(tmp_path, content, expect, run, one_line_error):
     f = tmp_path / "bad.csv"
     f.write_text(content)
     msg = one_line_error(run("tcp", f))
     assert expect in msg and "bad.csv" in msg
 
 
-def test_degenerate_sets_refused(tmp_path):
+def test_degenerate_sets_refused(tmp_path, run, one_line_error):
     # every pose a spin about flange z: the tip's z is unobservable
     rows = ["x,y,z,alpha,beta,gamma"]
     from dentical.kinematics.rotations import transform_from_pose
@@ -183,7 +172,7 @@ def test_degenerate_sets_refused(tmp_path):
     assert r.exit_code == 0 and "spread" in r.stderr
 
 
-def test_radians_under_degree_headers_get_a_hint(tmp_path):
+def test_radians_under_degree_headers_get_a_hint(tmp_path, run, one_line_error):
     text = (DATA / "tcp_long_12.csv").read_text().splitlines()
     rows = [ln for ln in text if ln and not ln.startswith("#")]
     conv = [rows[0]]
@@ -197,14 +186,14 @@ def test_radians_under_degree_headers_get_a_hint(tmp_path):
     # a genuinely narrow set in degrees gets no such hint (see test_degenerate_sets_refused)
 
 
-def test_plot_of_outlier_set(tmp_path):
+def test_plot_of_outlier_set(tmp_path, run):
     png = tmp_path / "o.png"
     r = run("tcp", DATA / "tcp_outliers_12.csv", "--plot", png, "--json")
     assert r.exit_code == 0, r.output
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 
-def test_bad_options(tmp_path):
+def test_bad_options(tmp_path, run, one_line_error):
     assert "no such file" in one_line_error(run("tcp", tmp_path / "missing.csv"))
     assert "--name" in one_line_error(run("tcp", DATA / "tcp_long_12.csv", "--name", "a b"))
     assert "does not exist" in one_line_error(
@@ -221,7 +210,7 @@ def test_bad_options(tmp_path):
     assert "not a valid TOML" in msg and not out.exists()
 
 
-def test_human_output_names_outliers_by_row_and_line():
+def test_human_output_names_outliers_by_row_and_line(run):
     from dentical.io.csvio import read_table
 
     path = DATA / "tcp_outliers_12.csv"

@@ -8,9 +8,6 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from click.testing import CliRunner
-
-from dentical.cli import cli
 
 DATA = Path(__file__).resolve().parents[2] / "data" / "sample_poses"
 TRUTH = json.loads((DATA / "truth.json").read_text())
@@ -18,18 +15,11 @@ KEYS = {"direction", "alpha", "beta", "gamma", "tcp", "settrf"}
 LONG, SHORT, XLONG = (DATA / f"tcp_{k}_12.csv" for k in ("long", "short", "xlong"))
 
 
-def run(*args):
-    return CliRunner().invoke(cli, [str(a) for a in args])
 
 
-def one_line_error(result):
-    assert result.exit_code == 2, result.output
-    text = result.stderr.strip()
-    assert text.startswith("dentical: error: ") and "\n" not in text, text
-    return text
 
 
-def test_pose_csvs_json_keys_and_truth():
+def test_pose_csvs_json_keys_and_truth(run):
     r = run("axis", "--long", LONG, "--short", SHORT, "--json")
     assert r.exit_code == 0, r.output
     doc = json.loads(r.stdout)
@@ -46,7 +36,7 @@ def test_pose_csvs_json_keys_and_truth():
     assert doc["settrf"] == "SetTrf({:.3f},{:.3f},{:.3f},{:.3f},{:.3f},0)".format(*tcp, a, b)
 
 
-def test_plain_tips_no_sigma_and_gamma_and_short_tip():
+def test_plain_tips_no_sigma_and_gamma_and_short_tip(run):
     d = np.array(TRUTH["axis_direction"])
     long = np.array(TRUTH["tips_mm"]["long"])
     short = long - 6 * d
@@ -62,7 +52,7 @@ def test_plain_tips_no_sigma_and_gamma_and_short_tip():
     assert doc["settrf"].endswith(",30.000)")
 
 
-def test_tcp_json_inputs(tmp_path):
+def test_tcp_json_inputs(tmp_path, run):
     lj, sj = tmp_path / "l.json", tmp_path / "s.json"
     assert run("tcp", LONG, "-o", lj).exit_code == 0
     assert run("tcp", SHORT, "-o", sj).exit_code == 0
@@ -84,7 +74,7 @@ def test_tcp_json_inputs(tmp_path):
     assert r.exit_code == 2 and "cov_tcp is not a covariance" in r.stderr
 
 
-def test_profile_round_trip(tmp_path):
+def test_profile_round_trip(tmp_path, run):
     prof = tmp_path / "dentibot.toml"
     assert run("tcp", LONG, "--profile", prof, "--name", "long").exit_code == 0
     assert run("tcp", SHORT, "--profile", prof, "--name", "short").exit_code == 0
@@ -104,7 +94,7 @@ def test_profile_round_trip(tmp_path):
     assert set(p["tcp"]) == {"long", "short"}  # other sections kept
 
 
-def test_tips_line_fit(tmp_path):
+def test_tips_line_fit(tmp_path, run, one_line_error):
     r = run("axis", "--tips", f"{LONG}:25", "--tips", f"{SHORT}:21", "--tips", f"{XLONG}:31",
             "--json")
     assert r.exit_code == 0, r.output
@@ -127,7 +117,7 @@ def test_tips_line_fit(tmp_path):
     assert json.loads(r.stdout)["alpha"] == pytest.approx(pair["alpha"], abs=1e-9)
 
 
-def test_near_flange_x_warns():
+def test_near_flange_x_warns(run):
     r = run("axis", "--long", "10,0,1", "--short", "0,0,0", "--json")
     assert r.exit_code == 0 and "near ±90°" in r.stderr
     assert json.loads(r.stdout)["beta"] == pytest.approx(math.degrees(math.atan2(10, 1)))
@@ -149,11 +139,11 @@ def test_near_flange_x_warns():
         (["--long", "1,2,3", "--short", "0,0,0", "--gamma", "nan"], "finite"),
     ],
 )
-def test_bad_input(args, expect):
+def test_bad_input(args, expect, run, one_line_error):
     assert expect in one_line_error(run("axis", *args))
 
 
-def test_bad_json_and_profile(tmp_path):
+def test_bad_json_and_profile(tmp_path, run, one_line_error):
     j = tmp_path / "x.json"
     j.write_text('{"pivot": [1, 2, 3]}')
     assert "no 'tcp' key" in one_line_error(run("axis", "--long", j, "--short", "0,0,0"))
@@ -174,7 +164,7 @@ def test_bad_json_and_profile(tmp_path):
     assert "not a covariance" in one_line_error(run("axis", "--profile", prof))
 
 
-def test_exact_profile_tips_in_a_line_fit(tmp_path):
+def test_exact_profile_tips_in_a_line_fit(tmp_path, run):
     prof = tmp_path / "p.toml"
     zero = "cov_tcp_mm2 = [[0, 0, 0], [0, 0, 0], [0, 0, 0]]\n"
     prof.write_text(

@@ -9,19 +9,6 @@ import sys
 
 import numpy as np
 import pytest
-from click.testing import CliRunner
-
-from dentical.cli import cli
-
-
-@pytest.fixture
-def run():
-    runner = CliRunner()
-
-    def invoke(*args, input=None):
-        return runner.invoke(cli, list(args), input=input)
-
-    return invoke
 
 
 def test_fk_zero_pose_json(run):
