@@ -104,6 +104,17 @@ def median_command_pair(args: list[str], floor_args: list[str],
     return statistics.median(a), statistics.median(b)
 
 
+def peak_rss(args: list[str]) -> float:
+    """Peak resident memory (bytes) of one run of a command, measured by a small wrapper
+    process whose only child it is."""
+    wrapper = ("import resource, subprocess, sys; "
+               "subprocess.run(sys.argv[1:], capture_output=True, check=True); "
+               "print(resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss)")
+    out = subprocess.run([PYTHON, "-c", wrapper, *command(args)], capture_output=True,
+                         check=True, env=command_env(), text=True)
+    return float(out.stdout.strip()) * 1024.0  # ru_maxrss is in KiB on Linux
+
+
 def row(figure: str, seconds: float, floor_seconds: float, goal_ratio: float, scale: float,
         unit: str, floor: str) -> dict:
     """A result row: the figure and its floor in ``unit`` (seconds × scale), their ratio, the goal.

@@ -10,7 +10,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
-from _util import failed_row, median_command_pair, median_pair, python_floor, row
+from _util import failed_row, median_command_pair, median_pair, peak_rss, python_floor, row
 
 SAMPLE = Path(__file__).resolve().parents[1] / "data" / "sample_gravity" / "static.csv"
 
@@ -21,13 +21,8 @@ def run() -> list[dict]:
     from scipy.spatial.transform import Rotation
 
     from dentical.calibration.gravity import fit_gravity
-    from dentical.control.wrench import (
-        GravityParams,
-        WrenchCompensator,
-        compensate_wrench,
-        gravity_wrench,
-        wrench_sensor_to_tool,
-    )
+    from dentical.control.wrench import WrenchCompensator, compensate_wrench, wrench_sensor_to_tool
+    from dentical.kinematics.payload import GravityParams, gravity_wrench
 
     rng = np.random.default_rng(0)
     p = GravityParams(0.17, (0.0018, -0.0024, 0.046), (0.042, -0.027, 0.065),
@@ -71,4 +66,39 @@ def run() -> list[dict]:
             python_floor("import numpy, click"), repeat=5), 5.0, 1e3, "ms", start))
     except (subprocess.CalledProcessError, FileNotFoundError):
         rows.append(failed_row(figure, 5.0, "ms", start))
+    rows += _million_rows(rng)
+    return rows
+
+
+def _million_rows(rng) -> list[dict]:
+    """gravity-fit on a 1 000 000-row recording: time and peak memory, as whole commands."""
+    import subprocess
+    import tempfile
+
+    from dentical.io.csvio import read_table, write_csv
+
+    t = read_table(SAMPLE)
+    header = ["t", *(f"j{i}" for i in range(1, 7)), "fx", "fy", "fz", "tx", "ty", "tz"]
+    base = np.column_stack([np.degrees(t.joints()), t.wrenches()])
+    N = 1_000_000
+    a = np.empty((N, len(header)))
+    a[:, 0] = np.arange(N) * 1e-3
+    a[:, 1:] = base[np.arange(N) % len(base)]
+    a[:, 7:] += rng.normal(0, 1e-3, (N, 6))
+    rows = []
+    with tempfile.TemporaryDirectory(prefix="dentical-bench-") as tmp:
+        big = Path(tmp) / "static_1m.csv"
+        write_csv(big, header, a, "%.6f")
+        code = f"import numpy; numpy.loadtxt({str(big)!r}, delimiter=',', skiprows=1)"
+        floor = "bare python: import numpy, loadtxt of the same file"
+        args = ["dentical", "gravity-fit", str(big), "--json"]
+        figure = "dentical gravity-fit, 1 000 000 rows (whole command)"
+        try:
+            rows.append(row(figure, *median_command_pair(args, python_floor(code), repeat=3),
+                            4.0, 1.0, "s", floor))
+            rows.append(row("  its peak memory (resident)", peak_rss(args) * 1e-6,
+                            peak_rss(python_floor(code)) * 1e-6, 4.0, 1.0, "MB",
+                            "the same bare loadtxt process"))
+        except (subprocess.CalledProcessError, FileNotFoundError):
+            rows.append(failed_row(figure, 4.0, "s", floor))
     return rows

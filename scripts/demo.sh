@@ -58,3 +58,10 @@ dentical gravity-fit out/gravity_spin.csv || echo "(exit $?, as intended)"
 
 step "Calibration profile carried to the next step"
 if [ -f out/dentibot.toml ]; then dentical profile show out/dentibot.toml; fi
+
+step "A stale [axis] is named: the long tip solved again, in a copy of the profile"
+cp out/dentibot.toml out/stale.toml
+dentical tcp data/sample_poses/tcp_outliers_12.csv --robust --profile out/stale.toml --name long --json > /dev/null
+dentical fk --joints 0,0,0,0,90,0 --profile out/stale.toml -o - > /dev/null
+step "Bad input never costs data: a recording named as its own output is refused, untouched"
+dentical tcp data/sample_poses/tcp_long_12.csv -o data/sample_poses/tcp_long_12.csv || echo "(exit $?, as intended)"

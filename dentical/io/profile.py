@@ -31,7 +31,7 @@ from typing import Any
 
 import numpy as np
 
-from dentical.errors import InputError
+from dentical.errors import Advice, InputError
 from dentical.io.atomic import write_text_atomic
 from dentical.io.units import DEG, MM
 
@@ -521,14 +521,14 @@ class Profile:
             name = label.rpartition(": tcp.")[2]
             entry = self.tcp.get(name)
             if entry is None:
-                out.append(f"{self.path}: [axis] was computed from [tcp.{name}], which is no "
-                           "longer in the profile")
+                out.append(Advice(f"{self.path}: [axis] was computed from [tcp.{name}], which "
+                                  "is no longer in the profile", remedy="axis"))
                 continue
             moved = float(np.linalg.norm(entry.tcp - axis.tips[role]))
             if moved > 1e-9:
-                out.append(f"{self.path}: [tcp.{name}] changed since [axis] was computed from it "
-                           f"(the tip moved {moved * 1e3:.4g} mm): [axis] is stale, compute the "
-                           "axis again")
+                out.append(Advice(f"{self.path}: [tcp.{name}] changed since [axis] was computed "
+                                  f"from it (the tip moved {moved * 1e3:.4g} mm): [axis] is "
+                                  "stale, compute the axis again", remedy="axis"))
         return out
 
     def require_gravity(self) -> GravitySection:

@@ -11,6 +11,7 @@ through each command that reads them. Every run must
 from __future__ import annotations
 
 import hashlib
+import re
 import shutil
 from pathlib import Path
 
@@ -110,6 +111,7 @@ def refused(args: list[str], d: Path, *, may_create: tuple[str, ...] = ()) -> st
     assert err.startswith("dentical: error: ") and err.count("\n") == 1, err
     for bad in ("internal error", "Traceback", "RuntimeWarning"):
         assert bad not in err, err
+    assert not re.search(r"\d{17,}", err), f"a number printed without %g: {err}"
     after = snapshot(d)
     for name in may_create:
         after.pop(name, None)
