@@ -37,6 +37,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
         "dentical.commands.gravity:gravity_plan",
         "Plan well-conditioned static poses for gravity-fit.",
     ),
+    "run": ("dentical.commands.run:run", "Drag or drill under admittance control (--sim)."),
     "synth": ("dentical.commands.synth:synth", "Generate reproducible synthetic sample data."),
     "profile": ("dentical.commands.profile:profile", "Show the calibration profile (TOML)."),
 }

@@ -807,3 +807,71 @@ def write_csv(
         fh.write(first)
         for chunk in chunks:
             fh.write(chunk)
+
+
+class CsvStream:
+    """A CSV file written row by row as it happens (a run log), flushed as it goes.
+
+    Unlike :func:`write_csv`, which writes a finished table atomically, a stream writes into
+    the file itself so that what was logged survives a crash or a safety stop: rows are
+    buffered and written every ``flush_rows`` rows, and :meth:`close` (also on an exception,
+    as a context manager) writes the rest and syncs the file to disk.
+
+    Parameters
+    ----------
+    path : str or Path
+        The file (created or truncated).
+    header : sequence of str
+        Column names, with their units (``t_s``, ``j1_deg``, ``fx_N``...), so that
+        :func:`read_table` reads the log back.
+    formats : sequence of str
+        One printf conversion per column: ``"%.6f"`` for numbers, ``"%s"`` for text cells.
+    flush_rows : int
+        Rows buffered between writes (at 1 kHz, 100 rows: the log is never more than 0.1 s
+        behind).
+    """
+
+    def __init__(self, path: str | Path, header: Sequence[str], formats: Sequence[str],
+                 flush_rows: int = 100):
+        if len(header) != len(formats):
+            raise ValueError(f"{len(formats)} formats for {len(header)} columns")
+        specs = [f if f == "%s" else _printf(f) for f in formats]
+        self._line = ",".join(specs) + "\n"
+        self._rows: list[tuple] = []
+        self._flush_rows = max(1, int(flush_rows))
+        self.path = str(path)
+        self.rows_written = 0
+        self._fh = open(path, "w", encoding="utf-8", newline="")  # noqa: SIM115 - closed in close()
+        self._fh.write(",".join(header) + "\n")
+        self._fh.flush()
+
+    def append(self, row: tuple) -> None:
+        """Add one row (a tuple of numbers and strings, in column order)."""
+        self._rows.append(row)
+        if len(self._rows) >= self._flush_rows:
+            self.flush()
+
+    def flush(self) -> None:
+        """Write the buffered rows and hand them to the operating system."""
+        if self._rows:
+            n = len(self._rows)
+            self._fh.write((self._line * n) % tuple(v for r in self._rows for v in r))
+            self._rows.clear()
+            self.rows_written += n
+        self._fh.flush()
+
+    def close(self) -> None:
+        """Write what is left, sync it to disk and close (idempotent)."""
+        if self._fh.closed:
+            return
+        try:
+            self.flush()
+            os.fsync(self._fh.fileno())
+        finally:
+            self._fh.close()
+
+    def __enter__(self) -> CsvStream:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()

@@ -132,6 +132,13 @@ class PinocchioKinematics:
         J = pin.getFrameJacobian(model, data, fid, _REF[reference or frame])
         return M.homogeneous, J.reshape(6, -1)  # Pinocchio gives a (6,) vector for one joint
 
+    def fk(self, q: np.ndarray, frame: str = "tool") -> np.ndarray:
+        """End-frame pose only (no Jacobian: cheaper, for a simulation's plant), (4, 4) in m."""
+        fid = self.frame_ids[frame]
+        np.add(q, self._offsets, out=self._theta)
+        pin.forwardKinematics(self.model, self.data, self._theta)
+        return pin.updateFramePlacement(self.model, self.data, fid).homogeneous
+
     def batch(
         self, q: np.ndarray, frame: str = "tool", reference: str | None = None
     ) -> tuple[np.ndarray, np.ndarray]:

@@ -16,3 +16,13 @@ def payload() -> GravityParams:
         force_bias=(0.042, -0.027, 0.065),
         torque_bias=(0.0019, -0.0012, 0.0006),
     )
+
+
+@pytest.fixture(scope="session")
+def T_flange_tool():
+    """A handpiece-like tool: the file tip 120 mm out along the flange's z (4×4, m)."""
+    import numpy as np
+
+    T = np.eye(4)
+    T[:3, 3] = (0.0, 0.0, 0.120)
+    return T

@@ -1,0 +1,165 @@
+"""``dentical run --sim``: drag or drill under admittance control, with the safety supervisor."""
+
+from __future__ import annotations
+
+import click
+
+from dentical.commands._common import (
+    SEED,
+    check_outputs,
+    console,
+    deliver,
+    fmt,
+    json_option,
+    make_table,
+    output_option,
+    warn,
+)
+
+FAULTS = ("force-spike", "sensor-dropout", "robot-error")
+
+
+@click.command("run")
+@click.option("--sim", is_flag=True, help="Run on the simulated rig (required: the real devices "
+                                          "come with their own backends).")
+@click.option("--mode", type=click.Choice(["drag", "drill"]), default="drag", show_default=True,
+              help="drag: all six axes follow the hand. drill: self-aligning pecking with the "
+                   "file-rotation guard.")
+@click.option("--duration", type=float, default=None, metavar="S",
+              help="Run length (s). Default 10 for drag, 60 for drill.")
+@click.option("--seed", type=SEED, default=0, show_default=True,
+              help="Seed of every random draw of the simulation (reproducible runs).")
+@click.option("--profile", type=click.Path(dir_okay=False), default=None,
+              help="Calibration profile: [axis] (the tool frame; required to drill) and "
+                   "[gravity] (the payload to compensate).")
+@click.option("--rate", type=float, default=1000.0, show_default=True, metavar="HZ",
+              help="Control rate.")
+@click.option("--no-reverse", is_flag=True,
+              help="Turn the file-rotation guard off (for comparison: files break).")
+@click.option("--realtime", is_flag=True,
+              help="Pace the simulation to the wall clock (rehearsal); otherwise as fast as it can.")
+@click.option("--log", "log_path", type=click.Path(dir_okay=False), default=None, metavar="CSV",
+              help="Log every tick (joints, pose, wrenches, commands, current, states) to CSV.")
+@click.option("--log-every", type=click.IntRange(1, 10_000), default=1, show_default=True,
+              metavar="N", help="Log one tick in N.")
+@click.option("--inject", type=click.Choice(FAULTS), default=None,
+              help="Inject a fault at a seeded time in the middle of the run.")
+@click.option("--mass", type=float, default=None, metavar="KG",
+              help="Drag: translational admittance mass M (default 5 kg: τ = M/B = 50 ms).")
+@click.option("--damping", type=float, default=None, metavar="NS_M",
+              help="Drag: translational admittance damping B (default 100 N·s/m).")
+@click.option("--threshold-mA", "threshold_mA", type=float, default=400.0, show_default=True,
+              help="Motor current over which the file counts as jammed (mA).")
+@click.option("--debounce-ms", type=float, default=5.0, show_default=True,
+              help="How long the current must stay over the threshold (ms).")
+@click.option("--reverse-deg", type=float, default=90.0, show_default=True,
+              help="Reverse by this angle (deg) when jammed.")
+@click.option("--force-limit", type=float, default=None, metavar="N",
+              help="Hard contact-force stop (N; default 5, soft limit 3).")
+@json_option
+@output_option()
+def run(sim, mode, duration, seed, profile, rate, no_reverse, realtime, log_path, log_every,
+        inject, mass, damping, threshold_mA, debounce_ms, reverse_deg, force_limit, as_json,
+        output):
+    """Drag the tool by hand or drill a canal, with every safety limit, on the simulated rig.
+
+    Exit 0 when the run completes, 3 on a safety stop (force, sensor, robot, deadline,
+    rotation alarm) or a fractured file; the summary (table or --json) says why.
+
+    \b
+    Examples:
+      dentical run --sim --mode drag --duration 10
+      dentical run --sim --mode drill --profile out/dentibot.toml --log out/drill.csv
+      dentical run --sim --mode drill --profile out/dentibot.toml --inject sensor-dropout --json
+    """
+    from dentical.errors import InputError
+
+    if not sim:
+        raise InputError("only the simulated rig exists so far: give --sim (the Meca500, "
+                         "Net F/T and spindle backends come in a later release)")
+    check_outputs({"--log": log_path, "-o": output}, inputs=[profile])
+    from dentical.io.profile import load_profile
+    from dentical.runtime.config import run_config
+
+    prof = load_profile(profile, must_exist=True) if profile else None
+    if duration is None:
+        duration = 10.0 if mode == "drag" else 60.0
+    cfg = run_config(mode=mode, duration=duration, rate=rate, seed=seed, profile=prof,
+                     reverse=not no_reverse, mass=mass, damping=damping,
+                     threshold_mA=threshold_mA, debounce_ms=debounce_ms, reverse_deg=reverse_deg,
+                     force_limit=force_limit, log_every=log_every, realtime=realtime,
+                     inject=inject)
+    for note in cfg.notes:
+        warn(note)
+    from dentical.runtime.session import simulate
+
+    live = None if as_json or output == "-" else _live_display()
+    try:
+        result = simulate(cfg, log_path=log_path, on_tick=live.update if live else None)
+    finally:
+        if live is not None:
+            live.stop()
+    doc = result.document()
+    deliver(output, as_json, doc, lambda: _render(doc))
+    if doc["stop_reason"] != "completed":
+        raise click.exceptions.Exit(3)
+
+
+class _LiveDisplay:
+    """Force, depth, current and states on the terminal, about ten times a second."""
+
+    def __init__(self):
+        import time
+
+        from rich.live import Live
+
+        self._time = time.perf_counter
+        self._last = 0.0
+        self._live = Live("", console=console(), refresh_per_second=10, transient=True)
+        self._live.start()
+
+    def update(self, tick) -> None:
+        now = self._time()
+        if now - self._last < 0.1:
+            return
+        self._last = now
+        self._live.update(
+            f"t {tick.t:7.2f} s   force {tick.force:5.2f} N   depth {tick.depth * 1e3:6.2f} mm   "
+            f"current {tick.current * 1e3:6.0f} mA   rotation {tick.rotation or '-':8}   "
+            f"phase {tick.phase or '-':9}   {tick.safety}")
+
+    def stop(self) -> None:
+        self._live.stop()
+
+
+def _live_display():
+    import sys
+
+    return _LiveDisplay() if sys.stdout.isatty() else None
+
+
+def _render(doc: dict) -> None:
+    rows = [("stop reason", doc["stop_reason"]), ("detail", doc["detail"]),
+            ("simulated time", f"{doc['sim_seconds']:.3f} s ({doc['steps']} steps)"),
+            ("speed", f"{doc['realtime_factor']:.1f}× real time")]
+    if doc["mode"] == "drag":
+        rows += [("tracking error RMS", f"{fmt(doc['tracking_rms_mm'], 2)} mm"),
+                 ("largest contact force", f"{fmt(doc['max_force_N'], 2)} N"),
+                 ("tip path length", f"{fmt(doc['path_length_mm'], 1)} mm")]
+    else:
+        ttl = doc["time_to_length_s"]
+        rows += [("depth reached", f"{fmt(doc['depth_mm'], 2)} mm of "
+                                   f"{fmt(doc['working_length_mm'], 1)} mm "
+                                   f"({100 * doc['completeness']:.0f} %)"),
+                 ("time to working length", "not reached" if ttl is None else f"{ttl:.2f} s"),
+                 ("alignment error", f"{fmt(doc['alignment_error_deg'], 2)}°"),
+                 ("reversals", str(doc["reversals"])),
+                 ("largest file torque", f"{fmt(doc['max_torque_Ncm'], 2)} N·cm"),
+                 ("file fractured", "yes" if doc["file_fractured"] else "no")]
+    if doc.get("log"):
+        rows.append(("log", doc["log"]))
+    colour = "green" if doc["stop_reason"] == "completed" else "red"
+    c = console()
+    c.print(make_table(f"dentical run --sim --mode {doc['mode']} (seed {doc['seed']})",
+                       ("", "value"), rows))
+    c.print(f"[{colour}]{doc['stop_reason']}[/{colour}]")
