@@ -91,8 +91,9 @@ def test_presets():
     assert all(DRAG.compliant)
     assert DRILL.compliant == (True, True, False, True, True, False)
     assert 80.0 <= DRILL.B[0] <= 150.0
-    # the canal turns the file with moments of a few mN·m (docs/control.md#drilling-and-self-
-    # alignment): 1 mN·m must turn the tool by a degree within about a second, unlike dragging
+    # the canal turns the file with moments of a few mN·m
+    # (docs/control.md#drilling-and-self-alignment): 1 mN·m must turn the tool by a degree
+    # within about a second, unlike dragging
     assert math.degrees(1e-3 / DRILL.B[3]) >= 1.0
 
 
