@@ -266,6 +266,16 @@ def run_loop(
                     if twist[2] > 0.0 and (verdict.soft_force or rot_state != "CUT"):
                         twist = (*twist[:2], 0.0, *twist[3:])
                     phase = drill.state
+                    if drill.done:
+                        m.at_length(t)  # the alignment that matters: with the file at length
+                        drill.withdraw()
+                    elif phase == "withdrawn" and withdraw_until is None:
+                        reason = "completed"
+                        detail = (f"reached the working length at {m.time_to_length:.2f} s and "
+                                  "withdrew" if m.time_to_length is not None else "withdrew")
+                        arm.stop()
+                        spindle.stop()
+                        break
                 else:
                     twist = admittance.step(wf, dt)
                 qdot, _ = mapper.step(a.q, J, twist, dt, T_base_tool=T)
@@ -339,6 +349,14 @@ class _Metrics:
         self.fractured = None
         self.completeness = 0.0
         self._target = (math.nan,) * 3
+        self._frozen_alignment = None
+
+    def at_length(self, t: float) -> None:
+        """The drill reached its target depth: freeze the alignment, note the time."""
+        if self._frozen_alignment is None:
+            self._frozen_alignment = self.alignment
+        if self.time_to_length is None:
+            self.time_to_length = t
 
     def target(self, truth) -> tuple[float, float, float]:
         if truth is None:
@@ -393,7 +411,8 @@ class _Metrics:
             "fracture_kind": self.fractured,
             "max_torque": self.max_torque,
             "max_force": self.max_force,
-            "alignment_error": self.alignment,
+            "alignment_error": (self.alignment if self._frozen_alignment is None
+                                else self._frozen_alignment),
             "time_to_length": self.time_to_length,
             "completeness": self.completeness,
         }
