@@ -65,3 +65,12 @@ dentical tcp data/sample_poses/tcp_outliers_12.csv --robust --profile out/stale.
 dentical fk --joints 0,0,0,0,90,0 --profile out/stale.toml -o - > /dev/null
 step "Bad input never costs data: a recording named as its own output is refused, untouched"
 dentical tcp data/sample_poses/tcp_long_12.csv -o data/sample_poses/tcp_long_12.csv || echo "(exit $?, as intended)"
+
+# --- run ---
+step "Drag the tool on the simulated rig: a hand pulls it toward a moving target"
+dentical run --sim --mode drag --duration 5 --profile out/dentibot.toml
+step "Drill a simulated canal: tare, pecking, self-alignment, auto-reverse; logged"
+dentical run --sim --mode drill --profile out/dentibot.toml --log out/drill.csv --log-every 10
+step "Inject a sensor dropout: a safe stop, its reason, exit code 3"
+dentical run --sim --mode drill --profile out/dentibot.toml --duration 20 --inject sensor-dropout --json \
+  | python3 -c 'import json,sys; d=json.load(sys.stdin); print("stop:", d["stop_reason"], "-", d["detail"])' || true

@@ -43,6 +43,9 @@ from dentical.runtime.config import RunConfig
 __all__ = ["LOG_COLUMNS", "RunSummary", "TickInfo", "run_loop"]
 
 _DEG = 180.0 / math.pi
+#: largest tool twist per axis (m/s, rad/s): dragging at a brisk hand speed, drilling slowly
+DRAG_TWIST_MAX = (0.05, 0.05, 0.05, 0.5, 0.5, 0.5)
+DRILL_TWIST_MAX = (0.005, 0.005, 0.005, 0.1, 0.1, 0.1)
 
 #: the tick log's columns: (header with its unit, printf format). Known names (t, j1..j6,
 #: x..gamma, fx..tz, current_mA) read back through dentical.io.csvio.read_table.
@@ -159,7 +162,9 @@ def run_loop(
 
     box = workspace_box(np.asarray(tip0))
     limits = config.limits if config.limits.workspace is not None else _with_box(config.limits, box)
-    mapper = VelocityMapper(MapperParams.for_robot(robot, box=box))
+    # twist clamp (docs/control.md#safety-layer row 4): bounds speed whatever the force
+    twist_max = DRILL_TWIST_MAX if config.mode == "drill" else DRAG_TWIST_MAX
+    mapper = VelocityMapper(MapperParams.for_robot(robot, box=box, twist_max=twist_max))
     supervisor = Supervisor(limits, q_lower=tuple(robot.lower), q_upper=tuple(robot.upper))
     drilling = config.mode == "drill"
     admittance = Admittance(config.admittance)

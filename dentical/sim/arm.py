@@ -33,24 +33,12 @@ import numpy as np
 
 from dentical.errors import InputError
 from dentical.kinematics.robot import SerialRobot
+from dentical.sim._checks import check
 
 __all__ = ["ArmParams", "SimArm"]
 
 #: ``SetVelTimeout`` accepts 0.001–1 s (docs/devices.md#velocity-commands-and-the-watchdog)
 VEL_TIMEOUT_RANGE = (0.001, 1.0)
-
-
-def _check(name: str, value, lo: float, hi: float, unit: str, *, open_lo: bool = False) -> float:
-    """``value`` as a float within [lo, hi] (or (lo, hi] with ``open_lo``), else InputError."""
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        raise InputError(f"{name} must be a number, got {value!r}") from None
-    ok = (v > lo if open_lo else v >= lo) and v <= hi
-    if not ok:
-        lo_s = "(" if open_lo else "["
-        raise InputError(f"{name} = {v:g} {unit} is outside {lo_s}{lo:g}, {hi:g}] {unit}")
-    return v
 
 
 @dataclass(frozen=True)
@@ -83,15 +71,15 @@ class ArmParams:
     limit_margin: float = 0.0
 
     def __post_init__(self) -> None:
-        _check("tau", self.tau, 0.0, 1.0, "s")
+        check("tau", self.tau, 0.0, 1.0, "s")
         acc = self.accel_max if isinstance(self.accel_max, Sequence) else (self.accel_max,)
         if len(acc) == 0:
             raise InputError("accel_max: give one value or one per joint, got none")
         for a in acc:
-            _check("accel_max", a, 0.0, 1e4, "rad/s^2", open_lo=True)
-        _check("stop_decel", self.stop_decel, 0.0, 1e4, "rad/s^2", open_lo=True)
-        _check("vel_timeout", self.vel_timeout, *VEL_TIMEOUT_RANGE, "s")
-        _check("limit_margin", self.limit_margin, 0.0, 0.5, "rad")
+            check("accel_max", a, 0.0, 1e4, "rad/s^2", open_lo=True)
+        check("stop_decel", self.stop_decel, 0.0, 1e4, "rad/s^2", open_lo=True)
+        check("vel_timeout", self.vel_timeout, *VEL_TIMEOUT_RANGE, "s")
+        check("limit_margin", self.limit_margin, 0.0, 0.5, "rad")
 
 
 class SimArm:
@@ -182,7 +170,7 @@ class SimArm:
 
     def set_vel_timeout(self, seconds: float) -> None:
         """Change the velocity timeout, as ``SetVelTimeout`` (0.001–1 s)."""
-        self._timeout = _check("vel_timeout", seconds, *VEL_TIMEOUT_RANGE, "s")
+        self._timeout = check("vel_timeout", seconds, *VEL_TIMEOUT_RANGE, "s")
 
     def holding(self, t: float) -> bool:
         """True if a command is in force at time ``t`` (s): no error and within the timeout."""

@@ -84,6 +84,7 @@ from typing import NamedTuple
 import numpy as np
 
 from dentical.errors import InputError
+from dentical.sim._checks import check, check_range
 
 __all__ = [
     "CanalOutput",
@@ -100,26 +101,6 @@ _NCM = 0.01  # N·m per N·cm
 BLOCK = 4096
 #: ISO 3630-1's range of fracture torques (N·m), docs/control.md#torques-and-fracture
 FRACTURE_RANGE = (0.4 * _NCM, 4.9 * _NCM)
-
-
-def _check(name: str, value, lo: float, hi: float, unit: str, *, open_lo: bool = False) -> float:
-    """``value`` as a float within [lo, hi] (or (lo, hi] with ``open_lo``), else InputError."""
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        raise InputError(f"{name} must be a number, got {value!r}") from None
-    ok = (v > lo if open_lo else v >= lo) and v <= hi
-    if not ok:
-        lo_s = "(" if open_lo else "["
-        raise InputError(f"{name} = {v:g} {unit} is outside {lo_s}{lo:g}, {hi:g}] {unit}")
-    return v
-
-
-def _check_range(name: str, value, lo: float, hi: float, unit: str) -> None:
-    if not isinstance(value, Sequence) or len(value) != 2:
-        raise InputError(f"{name}: expected (min, max), got {value!r}")
-    a = _check(f"{name}[0]", value[0], lo, hi, unit)
-    _check(f"{name}[1]", value[1], a, hi, unit)
 
 
 def _vec3(x, name: str) -> tuple[float, float, float]:
@@ -167,15 +148,15 @@ class FileParams:
     taper: float = 0.04
 
     def __post_init__(self) -> None:
-        _check("fracture_torque", self.fracture_torque, *FRACTURE_RANGE, "N*m")
-        _check("fracture_spread", self.fracture_spread, 0.0, 1.0, "")
-        _check("twist_stiffness", self.twist_stiffness, 0.0, 1.0, "N*m/rad", open_lo=True)
-        _check("twist_spread", self.twist_spread, 0.0, 2.0, "")
-        _check("fatigue_cycles", self.fatigue_cycles, 0.0, 1e9, "cycles", open_lo=True)
-        _check("fatigue_radius", self.fatigue_radius, 0.0, 1.0, "m", open_lo=True)
-        _check("fatigue_angle", self.fatigue_angle, 0.0, math.pi, "rad", open_lo=True)
-        _check("tip_diameter", self.tip_diameter, 0.0, 2 * _MM, "m", open_lo=True)
-        _check("taper", self.taper, 0.0, 0.2, "")
+        check("fracture_torque", self.fracture_torque, *FRACTURE_RANGE, "N*m")
+        check("fracture_spread", self.fracture_spread, 0.0, 1.0, "")
+        check("twist_stiffness", self.twist_stiffness, 0.0, 1.0, "N*m/rad", open_lo=True)
+        check("twist_spread", self.twist_spread, 0.0, 2.0, "")
+        check("fatigue_cycles", self.fatigue_cycles, 0.0, 1e9, "cycles", open_lo=True)
+        check("fatigue_radius", self.fatigue_radius, 0.0, 1.0, "m", open_lo=True)
+        check("fatigue_angle", self.fatigue_angle, 0.0, math.pi, "rad", open_lo=True)
+        check("tip_diameter", self.tip_diameter, 0.0, 2 * _MM, "m", open_lo=True)
+        check("taper", self.taper, 0.0, 0.2, "")
 
 
 class SimFile:
@@ -320,10 +301,10 @@ class CanalParams:
     file: FileParams = field(default_factory=FileParams)
 
     def __post_init__(self) -> None:
-        c = _check
+        c = check
         c("entrance_distance", self.entrance_distance, -0.05, 0.05, "m")
-        _check_range("tilt_range", self.tilt_range, 0.0, math.radians(45.0), "rad")
-        _check_range("offset_range", self.offset_range, 0.0, 0.01, "m")
+        check_range("tilt_range", self.tilt_range, 0.0, math.radians(45.0), "rad")
+        check_range("offset_range", self.offset_range, 0.0, 0.01, "m")
         c("working_length", self.working_length, 0.0, 0.04, "m", open_lo=True)
         c("floor_beyond", self.floor_beyond, 0.0, 0.005, "m")
         c("orifice_radius", self.orifice_radius, 0.0, 0.003, "m", open_lo=True)

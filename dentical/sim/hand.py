@@ -34,31 +34,12 @@ from dataclasses import dataclass
 import numpy as np
 
 from dentical.errors import InputError
+from dentical.sim._checks import check, check_vec
 
 __all__ = ["HandParams", "SimHand", "Trajectory"]
 
 #: a target trajectory: time (s) → (position (3,), velocity (3,)) in the base frame (m, m/s)
 Trajectory = Callable[[float], tuple[Sequence[float], Sequence[float]]]
-
-
-def _check(name: str, value, lo: float, hi: float, unit: str, *, open_lo: bool = False) -> float:
-    """``value`` as a float within [lo, hi] (or (lo, hi] with ``open_lo``), else InputError."""
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        raise InputError(f"{name} must be a number, got {value!r}") from None
-    ok = (v > lo if open_lo else v >= lo) and v <= hi
-    if not ok:
-        lo_s = "(" if open_lo else "["
-        raise InputError(f"{name} = {v:g} {unit} is outside {lo_s}{lo:g}, {hi:g}] {unit}")
-    return v
-
-
-def _check_vec(name: str, value, lo: float, hi: float, unit: str) -> None:
-    if not isinstance(value, Sequence) or len(value) != 3:
-        raise InputError(f"{name}: expected 3 numbers (x, y, z), got {value!r}")
-    for k, v in enumerate(value):
-        _check(f"{name}[{k}]", v, lo, hi, unit)
 
 
 @dataclass(frozen=True)
@@ -96,14 +77,14 @@ class HandParams:
     max_torque: float = 0.05
 
     def __post_init__(self) -> None:
-        _check("stiffness", self.stiffness, 0.0, 1e5, "N/m")
-        _check("damping", self.damping, 0.0, 1e4, "N*s/m")
-        _check("max_force", self.max_force, 0.0, 200.0, "N", open_lo=True)
-        _check_vec("amplitude", self.amplitude, 0.0, 0.5, "m")
-        _check_vec("frequency", self.frequency, 0.0, 10.0, "Hz")
-        _check("fade_in", self.fade_in, 0.0, 60.0, "s")
-        _check("rot_stiffness", self.rot_stiffness, 0.0, 100.0, "N*m/rad")
-        _check("max_torque", self.max_torque, 0.0, 10.0, "N*m", open_lo=True)
+        check("stiffness", self.stiffness, 0.0, 1e5, "N/m")
+        check("damping", self.damping, 0.0, 1e4, "N*s/m")
+        check("max_force", self.max_force, 0.0, 200.0, "N", open_lo=True)
+        check_vec("amplitude", self.amplitude, 3, 0.0, 0.5, "m")
+        check_vec("frequency", self.frequency, 3, 0.0, 10.0, "Hz")
+        check("fade_in", self.fade_in, 0.0, 60.0, "s")
+        check("rot_stiffness", self.rot_stiffness, 0.0, 100.0, "N*m/rad")
+        check("max_torque", self.max_torque, 0.0, 10.0, "N*m", open_lo=True)
 
 
 class SimHand:

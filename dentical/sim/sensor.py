@@ -37,6 +37,7 @@ import numpy as np
 
 from dentical.errors import InputError
 from dentical.kinematics.payload import GravityParams, gravity_wrench
+from dentical.sim._checks import check, check_vec
 
 __all__ = [
     "HANDPIECE",
@@ -60,26 +61,6 @@ MINI40_RANGE = (40.0, 40.0, 120.0, 2.0, 2.0, 2.0)
 BLOCK = 4096
 
 _PER_MIN = 1.0 / 60.0
-
-
-def _check(name: str, value, lo: float, hi: float, unit: str, *, open_lo: bool = False) -> float:
-    """``value`` as a float within [lo, hi] (or (lo, hi] with ``open_lo``), else InputError."""
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        raise InputError(f"{name} must be a number, got {value!r}") from None
-    ok = (v > lo if open_lo else v >= lo) and v <= hi
-    if not ok:
-        lo_s = "(" if open_lo else "["
-        raise InputError(f"{name} = {v:g} {unit} is outside {lo_s}{lo:g}, {hi:g}] {unit}")
-    return v
-
-
-def _check_vec(name: str, value, n: int, lo: float, hi: float, unit: str) -> None:
-    if not isinstance(value, Sequence) or len(value) != n:
-        raise InputError(f"{name}: expected {n} numbers, got {value!r}")
-    for k, v in enumerate(value):
-        _check(f"{name}[{k}]", v, lo, hi, unit)
 
 
 def _rng(rng) -> np.random.Generator:
@@ -128,16 +109,16 @@ class SensorParams:
     def __post_init__(self) -> None:
         if not isinstance(self.payload, GravityParams):
             raise InputError(f"payload must be a GravityParams, got {type(self.payload).__name__}")
-        _check("payload.mass", self.payload.mass, 0.0, 5.0, "kg")
-        _check("noise_force", self.noise_force, 0.0, 1.0, "N")
-        _check("noise_torque", self.noise_torque, 0.0, 0.05, "N*m")
-        _check_vec("drift_force", self.drift_force, 3, -1e-2, 1e-2, "N/s")
-        _check_vec("drift_torque", self.drift_torque, 3, -1e-3, 1e-3, "N*m/s")
-        _check("walk_force", self.walk_force, 0.0, 0.1, "N/sqrt(s)")
-        _check("walk_torque", self.walk_torque, 0.0, 0.01, "N*m/sqrt(s)")
-        _check("quantum_force", self.quantum_force, 0.0, 1.0, "N")
-        _check("quantum_torque", self.quantum_torque, 0.0, 0.1, "N*m")
-        _check_vec("full_scale", self.full_scale, 6, 1e-3, 1e4, "N or N*m")
+        check("payload.mass", self.payload.mass, 0.0, 5.0, "kg")
+        check("noise_force", self.noise_force, 0.0, 1.0, "N")
+        check("noise_torque", self.noise_torque, 0.0, 0.05, "N*m")
+        check_vec("drift_force", self.drift_force, 3, -1e-2, 1e-2, "N/s")
+        check_vec("drift_torque", self.drift_torque, 3, -1e-3, 1e-3, "N*m/s")
+        check("walk_force", self.walk_force, 0.0, 0.1, "N/sqrt(s)")
+        check("walk_torque", self.walk_torque, 0.0, 0.01, "N*m/sqrt(s)")
+        check("quantum_force", self.quantum_force, 0.0, 1.0, "N")
+        check("quantum_torque", self.quantum_torque, 0.0, 0.1, "N*m")
+        check_vec("full_scale", self.full_scale, 6, 1e-3, 1e4, "N or N*m")
 
 
 # --- contact wrench at the sensor -------------------------------------------------------------
@@ -289,7 +270,7 @@ class SimForceSensor:
 
     def dropout(self, duration: float) -> None:
         """Deliver nothing for ``duration`` seconds, from the next call of :meth:`sample` on."""
-        self._dropout_s = _check("duration", duration, 0.0, 3600.0, "s")
+        self._dropout_s = check("duration", duration, 0.0, 3600.0, "s")
 
     def spike(self, magnitude: float, axis: int = 2) -> None:
         """Add ``magnitude`` (N for axes 0–2, N·m for 3–5) to one component of the next sample."""

@@ -43,6 +43,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from dentical.errors import InputError
+from dentical.sim._checks import check
 
 __all__ = ["RPM", "SimSpindle", "SpindleParams"]
 
@@ -50,19 +51,6 @@ __all__ = ["RPM", "SimSpindle", "SpindleParams"]
 RPM = 2.0 * math.pi / 60.0
 #: noise samples drawn per numpy call
 BLOCK = 4096
-
-
-def _check(name: str, value, lo: float, hi: float, unit: str, *, open_lo: bool = False) -> float:
-    """``value`` as a float within [lo, hi] (or (lo, hi] with ``open_lo``), else InputError."""
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        raise InputError(f"{name} must be a number, got {value!r}") from None
-    ok = (v > lo if open_lo else v >= lo) and v <= hi
-    if not ok:
-        lo_s = "(" if open_lo else "["
-        raise InputError(f"{name} = {v:g} {unit} is outside {lo_s}{lo:g}, {hi:g}] {unit}")
-    return v
 
 
 @dataclass(frozen=True)
@@ -112,21 +100,21 @@ class SpindleParams:
     rest_rpm: float = 1.0
 
     def __post_init__(self) -> None:
-        _check("tau", self.tau, 0.0, 1.0, "s")
-        _check("max_rpm", self.max_rpm, 0.0, 1e5, "rpm", open_lo=True)
-        _check("k_t", self.k_t, 0.0, 10.0, "N*m/A", open_lo=True)
-        _check("i0", self.i0, -1.0, 10.0, "A")
-        _check("noise", self.noise, 0.0, 5.0, "A")
-        _check("inrush", self.inrush, 0.0, 50.0, "A")
-        _check("inrush_spread", self.inrush_spread, 0.0, 1.0, "")
+        check("tau", self.tau, 0.0, 1.0, "s")
+        check("max_rpm", self.max_rpm, 0.0, 1e5, "rpm", open_lo=True)
+        check("k_t", self.k_t, 0.0, 10.0, "N*m/A", open_lo=True)
+        check("i0", self.i0, -1.0, 10.0, "A")
+        check("noise", self.noise, 0.0, 5.0, "A")
+        check("inrush", self.inrush, 0.0, 50.0, "A")
+        check("inrush_spread", self.inrush_spread, 0.0, 1.0, "")
         d = self.inrush_duration
         if not isinstance(d, tuple) or len(d) != 2:
             raise InputError(f"inrush_duration: expected (min, max) in s, got {d!r}")
-        lo = _check("inrush_duration[0]", d[0], 0.0, 1.0, "s")
-        _check("inrush_duration[1]", d[1], lo, 1.0, "s")
-        _check("spike_rate", self.spike_rate, 0.0, 1e3, "1/s")
-        _check("spike_max", self.spike_max, 0.0, 1e3, "A")
-        _check("rest_rpm", self.rest_rpm, 0.0, 100.0, "rpm")
+        lo = check("inrush_duration[0]", d[0], 0.0, 1.0, "s")
+        check("inrush_duration[1]", d[1], lo, 1.0, "s")
+        check("spike_rate", self.spike_rate, 0.0, 1e3, "1/s")
+        check("spike_max", self.spike_max, 0.0, 1e3, "A")
+        check("rest_rpm", self.rest_rpm, 0.0, 100.0, "rpm")
 
 
 class SimSpindle:
