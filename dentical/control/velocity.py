@@ -97,6 +97,10 @@ SPEED_FACTOR = 0.5
 RAMP_TIME = 0.1
 #: default soft-limit margin (rad): 5°, the low end of docs/control.md#safety-layer's 5–10°
 MARGIN = 5.0 * DEG
+#: a bound on the tool tip's speed (m/s), the Meca500's top Cartesian speed: within
+#: TIP_SPEED_MAX·dt of a face of the workspace box the final box check runs; farther, no
+#: command can reach a face within the tick, so it is skipped (most ticks)
+TIP_SPEED_MAX = 1.0
 
 
 def damping_for(sigma_min: float, sigma_0: float = SIGMA_0, lam_max: float = LAMBDA_MAX) -> float:
@@ -537,7 +541,10 @@ class VelocityMapper:
                 f_lim = True
 
         # 7. workspace box on the final command, predicted with the Jacobian's linear rows
-        if box is not None:
+        # (skipped farther than TIP_SPEED_MAX·dt from every face: no command gets there)
+        near = TIP_SPEED_MAX * dt
+        if box is not None and (min(pos[i] - box[0][i] for i in range(3)) < near
+                                or min(box[1][i] - pos[i] for i in range(3)) < near):
             Jl = J[:3].tolist()
             vt = [sum([a * b for a, b in zip(row, qd)]) for row in Jl]
             vb = [r00 * vt[0] + r01 * vt[1] + r02 * vt[2],
