@@ -73,7 +73,9 @@ class SimScenario:
     arm: ArmParams = ArmParams()
     sensor_noise: bool = True
     hand: HandParams = HandParams()
-    canal: CanalParams = CanalParams()
+    #: twice the canal model's own taper-lock rate: the rehearsal scenario should see the
+    #: rotation guard act (and a file without it break) within one filing, ≈ 30 s of cutting
+    canal: CanalParams = CanalParams(lock_rate=0.15)
     spindle: SpindleParams = SpindleParams()
 
     def __post_init__(self) -> None:
@@ -159,9 +161,13 @@ class SimRig:
                          if sc.inject else math.inf)
         self.fault_done = False
         self.truth: dict = {"target": tuple(self.tip0), "canal": None,
-                            "working_length": None}
+                            "working_length": None, "straight_depth": None}
         if self.canal is not None:
             self.truth["working_length"] = self.canal.working_length
+            cp = self.canal.params
+            # where the canal starts to curve: the straight access ends there
+            self.truth["straight_depth"] = (cp.curve_start if cp.curve_angle > 0.0
+                                            else self.canal.working_length)
             self._canal_axis = self.canal.axis.tolist()
         self.arm = _Arm(self)
         self.sensor = _Sensor(self)

@@ -50,7 +50,7 @@ FAULTS = ("force-spike", "sensor-dropout", "robot-error")
               help="Drag: translational admittance damping B (default 100 N·s/m).")
 @click.option("--threshold-mA", "threshold_mA", type=float, default=400.0, show_default=True,
               help="Motor current over which the file counts as jammed (mA).")
-@click.option("--debounce-ms", type=float, default=5.0, show_default=True,
+@click.option("--debounce-ms", type=float, default=10.0, show_default=True,
               help="How long the current must stay over the threshold (ms).")
 @click.option("--reverse-deg", type=float, default=90.0, show_default=True,
               help="Reverse by this angle (deg) when jammed.")
@@ -152,7 +152,9 @@ def _render(doc: dict) -> None:
                                    f"{fmt(doc['working_length_mm'], 1)} mm "
                                    f"({100 * doc['completeness']:.0f} %)"),
                  ("time to working length", "not reached" if ttl is None else f"{ttl:.2f} s"),
-                 ("alignment error", f"{fmt(doc['alignment_error_deg'], 2)}°"),
+                 ("alignment error (straight access)", f"{fmt(doc['alignment_error_deg'], 2)}°"),
+                 ("alignment error at length", "—" if doc["alignment_at_length_deg"] is None
+                  else f"{fmt(doc['alignment_at_length_deg'], 2)}° (the curve bends the file)"),
                  ("reversals", str(doc["reversals"])),
                  ("largest file torque", f"{fmt(doc['max_torque_Ncm'], 2)} N·cm"),
                  ("file fractured", "yes" if doc["file_fractured"] else "no")]

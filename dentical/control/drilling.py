@@ -68,7 +68,7 @@ _EPS = 1e-9
 #: few mN·m from the shaft at the orifice: drag's 1 %-of-full-scale band (0.4 N, 20 mN·m)
 #: would hide both. It holds after the run's tare (the compensated wrench zeroed at the start
 #: pose): 3σ of the sensor noise carried to the tip and low-passed (≈ 5 mN, 0.05 mN·m).
-DEADBAND = (0.02, 0.02, 0.4, 0.00015, 0.00015, 0.02)
+DEADBAND = (0.01, 0.01, 0.4, 0.0001, 0.0001, 0.02)
 
 #: axes the drill mode leaves to the lateral admittance (x, y, θx, θy); z and θz are its own
 _LATERAL = (True, True, False, True, True, False)

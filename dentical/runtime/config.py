@@ -106,7 +106,7 @@ def run_config(
     mass: float | None = None,
     damping: float | None = None,
     threshold_mA: float = 400.0,
-    debounce_ms: float = 5.0,
+    debounce_ms: float = 10.0,
     reverse_deg: float | None = 90.0,
     reverse_ms: float | None = None,
     max_reversals: int = 3,

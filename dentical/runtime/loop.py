@@ -355,6 +355,7 @@ class _Metrics:
         self.completeness = 0.0
         self._target = (math.nan,) * 3
         self._frozen_alignment = None
+        self._straight_alignment = None
 
     def at_length(self, t: float) -> None:
         """The drill reached its target depth: freeze the alignment, note the time."""
@@ -393,6 +394,9 @@ class _Metrics:
         self.depth = max(self.depth, out.depth)
         self.max_torque = max(self.max_torque, abs(out.torque_about_axis))
         self.alignment = tr.get("alignment", out.alignment_error)
+        straight = tr.get("straight_depth")
+        if self._straight_alignment is None and straight is not None and out.depth >= straight:
+            self._straight_alignment = self.alignment
         wl = tr.get("working_length")
         if wl and self.time_to_length is None and out.depth >= wl:
             self.time_to_length = t
@@ -416,8 +420,11 @@ class _Metrics:
             "fracture_kind": self.fractured,
             "max_torque": self.max_torque,
             "max_force": self.max_force,
-            "alignment_error": (self.alignment if self._frozen_alignment is None
-                                else self._frozen_alignment),
+            # with the canal's straight access, once the tip has gone through it (or as far as
+            # it got); then with the file at length, where the curve bends it
+            "alignment_error": (self._straight_alignment if self._straight_alignment is not None
+                                else self.alignment),
+            "alignment_at_length": self._frozen_alignment,
             "time_to_length": self.time_to_length,
             "completeness": self.completeness,
         }

@@ -57,6 +57,8 @@ class SessionResult:
                 max_torque_Ncm=m["max_torque"] * 100.0,
                 max_force_N=m["max_force"],
                 alignment_error_deg=math.degrees(m["alignment_error"]),
+                alignment_at_length_deg=(None if m["alignment_at_length"] is None
+                                         else math.degrees(m["alignment_at_length"])),
                 time_to_length_s=m["time_to_length"],
                 completeness=m["completeness"],
             )

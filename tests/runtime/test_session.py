@@ -70,6 +70,9 @@ def test_the_default_drill_advances_reverses_and_keeps_the_file(config):
     assert d["reversals"] >= 1
     assert d["completeness"] > 0.9 and d["time_to_length_s"] is not None
     assert d["max_force_N"] < 5.0
+    # self-aligned: from the drawn 3–8° to within 1° of the canal's straight access
+    assert d["alignment_error_deg"] < 1.0
+    assert d["alignment_at_length_deg"] is not None
 
 
 def test_without_reverse_files_break(config):
