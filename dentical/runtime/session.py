@@ -14,7 +14,6 @@ from dentical.io.csvio import CsvStream
 from dentical.kinematics.model_files import load_robot_model
 from dentical.runtime.config import RunConfig
 from dentical.runtime.loop import LOG_COLUMNS, RunSummary, run_loop
-from dentical.sim.sensor import HANDPIECE
 
 __all__ = ["SessionResult", "simulate"]
 
@@ -72,11 +71,11 @@ def simulate(config: RunConfig, *, log_path: str | None = None, on_tick=None,
     """Run ``config`` on a fresh simulated rig seeded with ``config.seed``.
 
     The simulated world's truth: the tool and sensor sit where the profile says, and the
-    payload is the nominal handpiece's (the controller compensates the profile's estimate of
-    it, so calibration error shows up as it would on the rig).
+    payload is the profile's ``[gravity]`` (the nominal handpiece without one). The sensor's
+    bias then drifts and its samples are noisy, as on the rig.
     """
     robot = load_robot_model(robot_model)
-    scenario = SimScenario(mode=config.mode, seed=config.seed, q0=config.q0, payload=HANDPIECE,
+    scenario = SimScenario(mode=config.mode, seed=config.seed, q0=config.q0, payload=config.gravity,
                            T_flange_sensor=config.T_flange_sensor,
                            T_flange_tool=config.T_flange_tool, duration=config.duration,
                            inject=config.inject)
