@@ -23,7 +23,7 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -38,7 +38,7 @@ from dentical.control.wrench import T_sensor_tool, WrenchCompensator
 from dentical.io.csvio import CsvStream
 from dentical.kinematics.pinocchio_model import PinocchioKinematics
 from dentical.kinematics.rotations import euler_xyz_from_matrix
-from dentical.runtime.config import RunConfig
+from dentical.runtime.config import RunConfig, workspace_box
 
 __all__ = ["LOG_COLUMNS", "RunSummary", "TickInfo", "run_loop"]
 
@@ -158,10 +158,9 @@ def run_loop(
     s0 = arm.read()
     T0, _ = kin.fk_jacobian(s0.q, "tool")
     tip0, axis0 = T0[:3, 3].tolist(), T0[:3, 2].tolist()
-    from dentical.runtime.config import workspace_box
-
     box = workspace_box(np.asarray(tip0))
-    limits = config.limits if config.limits.workspace is not None else _with_box(config.limits, box)
+    limits = (config.limits if config.limits.workspace is not None
+              else replace(config.limits, workspace=box))
     # twist clamp (docs/control.md#safety-layer row 4): bounds speed whatever the force
     twist_max = DRILL_TWIST_MAX if config.mode == "drill" else DRAG_TWIST_MAX
     mapper = VelocityMapper(MapperParams.for_robot(robot, box=box, twist_max=twist_max))
@@ -314,12 +313,6 @@ def run_loop(
             log.close()
     return RunSummary(reason, detail, t - (t_end - config.duration), steps,
                       time.perf_counter() - wall0, m.result(rotation), ticks)
-
-
-def _with_box(limits, box):
-    from dataclasses import replace
-
-    return replace(limits, workspace=box)
 
 
 def _log(log, steps, config, t, q, T, raw, w_tip, qdot, target, depth, sp, rot, phase, safety):
