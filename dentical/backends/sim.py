@@ -70,6 +70,10 @@ class SimScenario:
     T_flange_tool: np.ndarray
     duration: float
     inject: str | None = None
+    #: range of the delay (s) between sending a velocity command and the arm acting on it.
+    #: Off by default: with 1–3 ms (docs/simulation.md#arm) the default drill's reversals push
+    #: a stalled file past the 5 N stop (docs/control.md#known-limits-of-this-version)
+    latency: tuple[float, float] = (0.0, 0.0)
     arm: ArmParams = ArmParams()
     sensor_noise: bool = True
     hand: HandParams = HandParams()
@@ -134,7 +138,7 @@ class SimRig:
         self.scenario = sc = scenario
         rng = np.random.default_rng(sc.seed)
         # independent streams per plant: adding a draw to one never shifts another
-        r_arm, r_sensor, r_world, r_spindle, r_fault = rng.spawn(5)
+        r_arm, r_sensor, r_world, r_spindle, r_fault, r_link = rng.spawn(6)
         self._arm = SimArm(robot, sc.arm, r_arm, q0=sc.q0)
         self._kin = PinocchioKinematics(robot, sc.T_flange_tool)
         noise = {} if sc.sensor_noise else {"noise_force": 0.0, "noise_torque": 0.0}
@@ -154,6 +158,11 @@ class SimRig:
         self.canal = (SimCanal(sc.canal, r_world, tip0=self.tip0, axis0=self.axis0)
                       if sc.mode == "drill" else None)
         self._load = 0.0
+        # the link to the robot: a velocity command takes effect `latency` after it is sent,
+        # in the order sent
+        self._latency = sc.latency
+        self._link_rng = r_link
+        self._queue: list[tuple[float, list[float], float]] = []
         self._sample: WrenchSample | None = None
         self._seq = 0
         self._current = sc.spindle.i0
@@ -182,7 +191,11 @@ class SimRig:
         if dt <= 0:
             return
         t = self.t + dt
-        self._arm.step(dt, t)
+        q = self._queue
+        while q and q[0][0] <= self.t + 1e-12:
+            _, qdot, sent = q.pop(0)
+            self._arm.command(qdot, self.t)  # the watchdog counts from its arrival
+        self._arm.step(dt, self.t)
         self._current = self._spindle.step(dt, self._load)
         self.t = t
         if not self.fault_done and t >= self.fault_at:
@@ -194,6 +207,18 @@ class SimRig:
         self._p_tip = p
         self._v_tip = ((p[0] - p_prev[0]) / dt, (p[1] - p_prev[1]) / dt, (p[2] - p_prev[2]) / dt)
         self._measure(dt)
+
+    def _send(self, qdot: list[float]) -> None:
+        """Queue a velocity command; it arrives after the link's latency, never before the last."""
+        lo, hi = self._latency
+        delay = lo + (hi - lo) * float(self._link_rng.random()) if hi > 0.0 else 0.0
+        t_arrive = self.t + delay
+        if self._queue and t_arrive < self._queue[-1][0]:
+            t_arrive = self._queue[-1][0]
+        if delay == 0.0 and not self._queue:
+            self._arm.command(qdot, self.t)
+            return
+        self._queue.append((t_arrive, qdot, self.t))
 
     def _inject(self) -> None:
         self.fault_done = True
@@ -249,10 +274,10 @@ class _Arm:
         return ArmState(self._rig.t, np.array(a.q), np.array(a.qdot), a.error)
 
     def command_velocity(self, qdot) -> None:
-        self._rig._arm.command(qdot, self._rig.t)
+        self._rig._send(list(qdot))
 
     def stop(self) -> None:
-        self._rig._arm.command([0.0] * self.robot.n, self._rig.t)
+        self._rig._send([0.0] * self.robot.n)
 
 
 class _Sensor:
