@@ -98,8 +98,16 @@ def fk(joints, joints_file, trf, profile_path, robot_model, as_json, output):
                "warnings": res.warnings}
     # rounding to 1 nm / 1 µdeg first avoids printing round-off as "-0.000000"
     text = format_csv(POSE_HEADER, _tidy_pose(res.pose, 6), fmt="%.6f")
-    # the batch result is the CSV: on standard output when there is no -o
-    deliver(output, as_json, payload, lambda: sys.stdout.write(text), file_text=text)
+    # the batch result is the CSV: on standard output when there is no -o, else one line
+    # saying where it went (a 100 000-row table is no table)
+    def render():
+        if output:
+            console().print(f"wrote {len(res.pose)} {res.frame} poses (x, y, z mm; α, β, γ deg) "
+                            f"to {output}", markup=False)
+        else:
+            sys.stdout.write(text)
+
+    deliver(output, as_json, payload, render, file_text=text)
 
 
 def _tidy(a, decimals: int):

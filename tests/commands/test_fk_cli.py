@@ -78,6 +78,10 @@ def test_batch_fk_csv(run, tmp_path, meca500, rng):
     got = np.array([[float(v) for v in ln.split(",")] for ln in lines[1:]])
     ref = pose_from_transform(T_base_flange(meca500, np.radians(q))) * np.r_[[1e3] * 3, [180 / np.pi] * 3]
     np.testing.assert_allclose(got, ref, atol=1e-6)
+    # with -o the CSV goes to the file only; standard output says where it went
+    assert r.stdout.startswith("wrote 5 flange poses") and "x,y,z" not in r.stdout
+    r = run("fk", "--joints-file", str(src), "-o", "-")
+    assert r.stdout.splitlines()[0] == "x,y,z,alpha,beta,gamma"
 
 
 def test_batch_fk_reports_bad_row(run, tmp_path):
