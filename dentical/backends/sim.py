@@ -70,10 +70,9 @@ class SimScenario:
     T_flange_tool: np.ndarray
     duration: float
     inject: str | None = None
-    #: range of the delay (s) between sending a velocity command and the arm acting on it.
-    #: Off by default: with 1–3 ms (docs/simulation.md#arm) the default drill's reversals push
-    #: a stalled file past the 5 N stop (docs/control.md#known-limits-of-this-version)
-    latency: tuple[float, float] = (0.0, 0.0)
+    #: range of the delay (s) between sending a velocity command and the arm acting on it:
+    #: the 1–3 ms of timing jitter of docs/simulation.md#arm, drawn per command
+    latency: tuple[float, float] = (0.001, 0.003)
     arm: ArmParams = ArmParams()
     sensor_noise: bool = True
     hand: HandParams = HandParams()
@@ -162,7 +161,7 @@ class SimRig:
         # in the order sent
         self._latency = sc.latency
         self._link_rng = r_link
-        self._queue: list[tuple[float, list[float], float]] = []
+        self._queue: list[tuple[float, list[float]]] = []
         self._sample: WrenchSample | None = None
         self._seq = 0
         self._current = sc.spindle.i0
@@ -193,7 +192,7 @@ class SimRig:
         t = self.t + dt
         q = self._queue
         while q and q[0][0] <= self.t + 1e-12:
-            _, qdot, sent = q.pop(0)
+            qdot = q.pop(0)[1]
             self._arm.command(qdot, self.t)  # the watchdog counts from its arrival
         self._arm.step(dt, self.t)
         self._current = self._spindle.step(dt, self._load)
@@ -218,7 +217,7 @@ class SimRig:
         if delay == 0.0 and not self._queue:
             self._arm.command(qdot, self.t)
             return
-        self._queue.append((t_arrive, qdot, self.t))
+        self._queue.append((t_arrive, qdot))
 
     def _inject(self) -> None:
         self.fault_done = True

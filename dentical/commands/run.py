@@ -50,7 +50,7 @@ FAULTS = ("force-spike", "sensor-dropout", "robot-error")
               help="Drag: translational admittance damping B (default 100 N·s/m).")
 @click.option("--threshold-mA", "threshold_mA", type=float, default=400.0, show_default=True,
               help="Motor current over which the file counts as jammed (mA).")
-@click.option("--debounce-ms", type=float, default=10.0, show_default=True,
+@click.option("--debounce-ms", type=float, default=5.0, show_default=True,
               help="How long the current must stay over the threshold (ms).")
 @click.option("--reverse-deg", type=float, default=90.0, show_default=True,
               help="Reverse by this angle (deg) when jammed.")

@@ -89,9 +89,14 @@ class RunConfig:
         return 1.0 / self.rate
 
 
-def _positive(name: str, value: float, lo: float, hi: float, unit: str) -> float:
-    if not (isinstance(value, (int, float)) and math.isfinite(value) and lo < value <= hi):
-        raise InputError(f"{name} {value:g}: expected more than {lo:g} and at most {hi:g} {unit}")
+def _positive(name: str, value: float, lo: float, hi: float, unit: str, *,
+              zero_ok: bool = False) -> float:
+    """``value`` in (lo, hi] (or [lo, hi] with ``zero_ok``), else a one-line InputError."""
+    ok = isinstance(value, (int, float)) and math.isfinite(value) and value <= hi and (
+        value >= lo if zero_ok else value > lo)
+    if not ok:
+        low = f"at least {lo:g}" if zero_ok else f"more than {lo:g}"
+        raise InputError(f"{name} {value:g}: expected {low} and at most {hi:g} {unit}")
     return float(value)
 
 
@@ -106,7 +111,7 @@ def run_config(
     mass: float | None = None,
     damping: float | None = None,
     threshold_mA: float = 400.0,
-    debounce_ms: float = 10.0,
+    debounce_ms: float = 5.0,
     reverse_deg: float | None = 90.0,
     reverse_ms: float | None = None,
     max_reversals: int = 3,
@@ -169,7 +174,7 @@ def run_config(
         adm = replace(adm, M=tuple(M), B=tuple(B))
     rot = RotationParams(
         threshold=_positive("--threshold-mA", threshold_mA, 0.0, 1e5, "mA") * 1e-3,
-        debounce=_positive("--debounce-ms", debounce_ms, -1e-9, 1e4, "ms") * 1e-3,
+        debounce=_positive("--debounce-ms", debounce_ms, 0.0, 1e4, "ms", zero_ok=True) * 1e-3,
         reverse_angle=None if reverse_deg is None else
         _positive("--reverse-deg", reverse_deg, 0.0, 3600.0, "deg") * DEG,
         reverse_time=None if reverse_ms is None else

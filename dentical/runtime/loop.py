@@ -46,6 +46,10 @@ _DEG = 180.0 / math.pi
 #: largest tool twist per axis (m/s, rad/s): dragging at a brisk hand speed, drilling slowly
 DRAG_TWIST_MAX = (0.05, 0.05, 0.05, 0.5, 0.5, 0.5)
 DRILL_TWIST_MAX = (0.005, 0.005, 0.005, 0.1, 0.1, 0.1)
+#: fraction of the cutting speed the file creeps forward at while a reversal waits for the arm,
+#: and the longest it waits (s)
+CREEP = 0.05
+CREEP_MAX = 0.025
 
 #: the tick log's columns: (header with its unit, printf format). Known names (t, j1..j6,
 #: x..gamma, fx..tz, current_mA) read back through dentical.io.csvio.read_table.
@@ -177,6 +181,7 @@ def run_loop(
     tare_sum = [0.0] * 6
     tare_n = 0
     offset = (0.0,) * 6
+    creep_since = None
 
     m = _Metrics(drilling)
     zero = [0.0] * robot.n
@@ -260,6 +265,15 @@ def run_loop(
                 if drilling:
                     cmd = rotation.step(sp.current, dt)
                     rpm_cmd, rot_state = cmd.rpm, cmd.state
+                    if cmd.rpm >= 0.0:
+                        creep_since = None
+                    elif _advancing(J, a.qdot):
+                        # a file that stops turning while the arm still presses it in is a
+                        # chisel: until the arm, pulled back, stops advancing (at most
+                        # CREEP_MAX), creep forward, winding a locked file 20× slower than cutting
+                        creep_since = t if creep_since is None else creep_since
+                        if t - creep_since < CREEP_MAX:
+                            rpm_cmd = CREEP * config.rotation.cut_rpm
                     smoothed = filt.smoothed
                     # a reversing file no longer cuts: back off at once, not after the reversal
                     twist = drill.step(depth, wf, dt,
@@ -313,6 +327,11 @@ def run_loop(
             log.close()
     return RunSummary(reason, detail, t - (t_end - config.duration), steps,
                       time.perf_counter() - wall0, m.result(rotation), ticks)
+
+
+def _advancing(J: np.ndarray, qdot: np.ndarray) -> bool:
+    """True while the tool tip still moves deeper (tool +z faster than 0.05 mm/s)."""
+    return float(J[2] @ qdot) > 5e-5
 
 
 def _log(log, steps, config, t, q, T, raw, w_tip, qdot, target, depth, sp, rot, phase, safety):
