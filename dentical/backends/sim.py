@@ -253,7 +253,7 @@ class SimRig:
         w = self._sensor.sample(self.t, (R @ self._R_tool_sensor).ravel().tolist(), contact)
         if w is not None:
             self._seq += 1
-            self._sample = WrenchSample(self.t, tuple(w), True, self._seq)
+            self._sample = WrenchSample(self.t, w, True, self._seq)
 
     @property
     def tip(self) -> np.ndarray:
@@ -270,7 +270,7 @@ class _Arm:
 
     def read(self) -> ArmState:
         a = self._rig._arm
-        return ArmState(self._rig.t, np.array(a.q), np.array(a.qdot), a.error)
+        return ArmState(self._rig.t, a.q, a.qdot, a.error)  # the arm hands out copies
 
     def command_velocity(self, qdot) -> None:
         self._rig._send(list(qdot))

@@ -182,7 +182,9 @@ class Supervisor:
         if wrench_tip is None or not sensor_ok:
             return self._latch("sensor", "no force/torque sample" if sensor_ok
                                else "the force/torque sensor reports a fault")
-        if not all(math.isfinite(x) for x in wrench_tip):
+        # one sum is finite exactly when every entry is (a NaN or an inf propagates); only
+        # entries near 1e308, absurd anyway, could overflow it
+        if not math.isfinite(sum(wrench_tip)):
             return self._latch("sensor", "the force/torque sample is not finite (NaN or inf)")
         if sample_age > lim.stale_after:
             return self._latch("sensor", f"the force/torque sample is {sample_age * 1e3:.1f} ms "

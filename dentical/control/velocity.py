@@ -383,25 +383,26 @@ class VelocityMapper:
     def _dls(self, J: np.ndarray, tw: Sequence[float]) -> tuple[list[float], float, float] | None:
         """q̇ (list, rad/s), σ_min and λ for the scaled problem; None if LAPACK fails (non-finite J)."""
         p = self.params
-        Js = J * self._scale_rows
-        # singular values only (half the cost of a full SVD), refreshed every SVD_EVERY ticks or
-        # at once within 2σ₀ of a singularity, then one linear solve
+        # singular values only (half the cost of a full SVD), of the length-scaled J, refreshed
+        # every SVD_EVERY ticks or at once within 2σ₀ of a singularity, then one linear solve
         self._age += 1
         if self._age >= self.SVD_EVERY or self._smin < 2.0 * p.sigma_0:
-            _, s, _, info = self._gesdd(Js, compute_uv=0)
+            _, s, _, info = self._gesdd(J * self._scale_rows, compute_uv=0)
             if info != 0:
                 return None
             self._smin, self._age = float(s[-1]), 0
         smin = self._smin
         lam = damping_for(smin, p.sigma_0, p.lam_max)
-        k = self._inv_len
-        xs = np.array((tw[0] * k, tw[1] * k, tw[2] * k, tw[3], tw[4], tw[5]))
-        if lam == 0.0 and Js.shape[1] == 6:
-            # undamped (σ_min ≥ σ₀ > 0, so J is invertible): the plain inverse, by LU
-            _, _, x, info = self._gesv(Js, xs)
+        if lam == 0.0 and J.shape[1] == 6:
+            # undamped (σ_min ≥ σ₀ > 0, so J is invertible): the plain inverse, by LU; scaling
+            # rows of J and ẋ alike leaves J⁻¹ẋ as it is, so the unscaled system is solved
+            _, _, x, info = self._gesv(J, np.array(tw, dtype=float))
             if info != 0:
                 return None
             return x.tolist(), smin, lam
+        Js = J * self._scale_rows
+        k = self._inv_len
+        xs = np.array((tw[0] * k, tw[1] * k, tw[2] * k, tw[3], tw[4], tw[5]))
         # damped, or not square: the normal equations of DLS, (Js·Jsᵀ + λ²·I)·y = ẋs, q̇ = Jsᵀ·y
         A = Js @ Js.T
         A.flat[::7] += lam * lam
