@@ -330,6 +330,36 @@ class VelocityFlags(NamedTuple):
     lam: float
 
 
+def _lapack():
+    """The three LAPACK calls of the mapper, cheap per call (≈ 1 µs for a 6×6 solve).
+
+    numpy's own gufuncs (``numpy.linalg._umath_linalg``) when present: ``numpy.linalg.solve``
+    wraps the same call in ≈ 4 µs of Python, and scipy.linalg's wrappers would cost the command
+    ≈ 0.2 s of import. The public numpy functions are the fallback.
+    """
+    try:
+        from numpy.linalg import _umath_linalg as U
+
+        solve1 = U.solve1
+    except (ImportError, AttributeError):  # pragma: no cover - another numpy
+        solve1 = np.linalg.solve
+
+    def gesdd(a, compute_uv=0):
+        return None, np.linalg.svd(a, compute_uv=False), None, 0
+
+    # no errstate here: it costs more than the solve. Both systems are regular by construction
+    # (J only undamped above σ₀; J·Jᵀ + λ²·I positive definite), so only a non-finite J can
+    # fail, and its NaNs reach step()'s final check
+
+    def gesv(a, b):
+        return None, None, solve1(a, b), 0
+
+    def posv(a, b):
+        return None, solve1(a, b), 0
+
+    return gesdd, gesv, posv
+
+
 class VelocityMapper:
     """Per-tick tool twist → joint velocities with every clamp (order in the module notes).
 
@@ -355,11 +385,7 @@ class VelocityMapper:
     SVD_EVERY = 10
 
     def __init__(self, params: MapperParams):
-        # scipy's LAPACK wrapper is imported here, not at module import: importing scipy.linalg
-        # costs ~0.3 s that code not building a mapper should not pay
-        from scipy.linalg import lapack
-
-        self._gesdd, self._gesv, self._posv = lapack.dgesdd, lapack.dgesv, lapack.dposv
+        self._gesdd, self._gesv, self._posv = _lapack()
         self.params = params
         n = params.n
         self._prev = (0.0,) * n
