@@ -365,7 +365,6 @@ class _Metrics:
         self.time_to_length = None
         self.fractured = None
         self.completeness = 0.0
-        self._target = (math.nan,) * 3
         self._frozen_alignment = None
         self._straight_alignment = None
 

@@ -1,8 +1,11 @@
-"""Parameter checks shared by the plant models: one line naming the parameter, its unit, the range."""
+"""What the plant models share: parameter checks (one line naming the parameter, its unit, the
+range), the random generator they are handed, and rotations as plain floats."""
 
 from __future__ import annotations
 
 from collections.abc import Sequence
+
+import numpy as np
 
 from dentical.errors import InputError
 
@@ -34,3 +37,22 @@ def check_range(name: str, value, lo: float, hi: float, unit: str) -> None:
         raise InputError(f"{name}: expected (min, max), got {value!r}")
     a = check(f"{name}[0]", value[0], lo, hi, unit)
     check(f"{name}[1]", value[1], a, hi, unit)
+
+
+def generator(rng, *, default_seed: int | None = 0) -> np.random.Generator | None:
+    """``rng`` checked to be a numpy Generator; None gives ``default_rng(default_seed)`` (or None
+    when ``default_seed`` is None, for a model that can do without randomness)."""
+    if rng is None:
+        return None if default_seed is None else np.random.default_rng(default_seed)
+    if not isinstance(rng, np.random.Generator):
+        raise InputError(f"rng must be a numpy.random.Generator, got {type(rng).__name__}")
+    return rng
+
+
+def flat_rotation(R) -> Sequence[float]:
+    """A rotation as 9 floats, row-major, from a (3, 3) array, nested sequences or 9 floats."""
+    if isinstance(R, np.ndarray):
+        return R.ravel().tolist()
+    if len(R) == 3:
+        return [*R[0], *R[1], *R[2]]
+    return R

@@ -84,7 +84,7 @@ from typing import NamedTuple
 import numpy as np
 
 from dentical.errors import InputError
-from dentical.sim._checks import check, check_range
+from dentical.sim._checks import check, check_range, generator
 
 __all__ = [
     "CanalOutput",
@@ -426,11 +426,7 @@ class SimCanal:
     def __init__(self, params: CanalParams | None = None, rng: np.random.Generator | None = None,
                  tip0=(0.0, 0.0, 0.0), axis0=(0.0, 0.0, -1.0), file: SimFile | None = None) -> None:
         self.params = p = params if params is not None else CanalParams()
-        if rng is None:
-            rng = np.random.default_rng(0)
-        elif not isinstance(rng, np.random.Generator):
-            raise InputError(f"rng must be a numpy.random.Generator, got {type(rng).__name__}")
-        self._rng = rng
+        self._rng = rng = generator(rng)
         tip = _vec3(tip0, "tip0")
         a0 = _unit(_vec3(axis0, "axis0"), "axis0")
         e1, e2 = _perp_basis(a0)

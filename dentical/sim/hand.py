@@ -34,7 +34,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from dentical.errors import InputError
-from dentical.sim._checks import check, check_vec
+from dentical.sim._checks import check, check_vec, flat_rotation, generator
 
 __all__ = ["HandParams", "SimHand", "Trajectory"]
 
@@ -117,8 +117,7 @@ class SimHand:
     def __init__(self, params: HandParams | None = None, rng: np.random.Generator | None = None,
                  origin=None, trajectory: Trajectory | None = None, orientation=None) -> None:
         self.params = p = params if params is not None else HandParams()
-        if rng is not None and not isinstance(rng, np.random.Generator):
-            raise InputError(f"rng must be a numpy.random.Generator, got {type(rng).__name__}")
+        rng = generator(rng, default_seed=None)
         o = (0.0, 0.0, 0.0) if origin is None else tuple(np.asarray(origin, float).reshape(3).tolist())
         if not all(math.isfinite(x) for x in o):
             raise InputError(f"origin {o!r} is not finite")
@@ -126,7 +125,7 @@ class SimHand:
         self.phases = (0.0, 0.0, 0.0) if rng is None else tuple(rng.uniform(0.0, 2 * math.pi, 3).tolist())
         self._omega = tuple(2 * math.pi * f for f in p.frequency)
         self._traj = trajectory
-        self._R_target = None if orientation is None else _flat(orientation)
+        self._R_target = None if orientation is None else list(flat_rotation(orientation))
         self.held = True
 
     def target(self, t: float) -> tuple[tuple[float, float, float], tuple[float, float, float]]:
@@ -187,7 +186,7 @@ class SimHand:
             fx, fy, fz = fx * k, fy * k, fz * k
         torque = zero
         if R_tool is not None and p.rot_stiffness > 0.0:
-            R = _flat(R_tool)
+            R = flat_rotation(R_tool)
             if self._R_target is None:
                 self._R_target = R
             torque = self._torque(R)
@@ -220,11 +219,3 @@ class SimHand:
             mx, my, mz = mx * g, my * g, mz * g
         return (mx, my, mz)
 
-
-def _flat(R) -> list[float]:
-    """A rotation as 9 floats, row-major, from a (3, 3) array, nested sequences or 9 floats."""
-    if isinstance(R, np.ndarray):
-        return R.ravel().tolist()
-    if len(R) == 3:
-        return [*R[0], *R[1], *R[2]]
-    return list(R)

@@ -37,7 +37,7 @@ import numpy as np
 
 from dentical.errors import InputError
 from dentical.kinematics.payload import GravityParams, gravity_wrench
-from dentical.sim._checks import check, check_vec
+from dentical.sim._checks import check, check_vec, flat_rotation, generator
 
 __all__ = [
     "HANDPIECE",
@@ -62,13 +62,6 @@ BLOCK = 4096
 
 _PER_MIN = 1.0 / 60.0
 
-
-def _rng(rng) -> np.random.Generator:
-    if rng is None:
-        return np.random.default_rng(0)
-    if not isinstance(rng, np.random.Generator):
-        raise InputError(f"rng must be a numpy.random.Generator, got {type(rng).__name__}")
-    return rng
 
 
 @dataclass(frozen=True)
@@ -236,7 +229,7 @@ class SimForceSensor:
     def __init__(self, params: SensorParams | None = None,
                  rng: np.random.Generator | None = None) -> None:
         self.params = p = params if params is not None else SensorParams()
-        self._rng = _rng(rng)
+        self._rng = generator(rng)
         pl = p.payload
         m = float(pl.mass)
         self._w = tuple(m * float(g) for g in pl.gravity_base)  # weight in the base (N)
@@ -290,7 +283,7 @@ class SimForceSensor:
 
     def gravity(self, R_BS) -> tuple[float, ...]:
         """The payload's weight as seen in S (no bias), 6-tuple (N, N·m); plain floats."""
-        r00, r01, r02, r10, r11, r12, r20, r21, r22 = _flat(R_BS)
+        r00, r01, r02, r10, r11, r12, r20, r21, r22 = flat_rotation(R_BS)
         wx, wy, wz = self._w
         gx = r00 * wx + r10 * wy + r20 * wz  # R_BSᵀ·(m·g_B)
         gy = r01 * wx + r11 * wy + r21 * wz
@@ -359,11 +352,3 @@ class SimForceSensor:
             w = w + np.asarray(contact, dtype=float)
         return w
 
-
-def _flat(R) -> Sequence[float]:
-    """A rotation as 9 floats, row-major, from (3, 3) arrays, nested sequences or 9 floats."""
-    if isinstance(R, np.ndarray):
-        return R.ravel().tolist()
-    if len(R) == 3:
-        return [*R[0], *R[1], *R[2]]
-    return R

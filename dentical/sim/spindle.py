@@ -43,7 +43,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from dentical.errors import InputError
-from dentical.sim._checks import check
+from dentical.sim._checks import check, generator
 
 __all__ = ["RPM", "SimSpindle", "SpindleParams"]
 
@@ -131,11 +131,7 @@ class SimSpindle:
     def __init__(self, params: SpindleParams | None = None,
                  rng: np.random.Generator | None = None) -> None:
         self.params = params if params is not None else SpindleParams()
-        if rng is None:
-            rng = np.random.default_rng(0)
-        elif not isinstance(rng, np.random.Generator):
-            raise InputError(f"rng must be a numpy.random.Generator, got {type(rng).__name__}")
-        self._rng = rng
+        self._rng = rng = generator(rng)
         self._w = 0.0  # actual speed (rad/s)
         self._wc = 0.0  # commanded speed (rad/s)
         self._angle = 0.0

@@ -134,3 +134,11 @@ def test_a_drill_without_an_axis_names_the_remedy(tmp_path):
 def test_realtime_factor_is_reported(config):
     d = simulate(config("drag", 0.2)).document()
     assert d["realtime_factor"] > 1.0 and math.isclose(d["sim_seconds"], 0.2, abs_tol=2e-3)
+
+
+def test_the_command_offers_exactly_the_rigs_faults():
+    """`dentical run` lists the faults without importing the rig (start-up); they must agree."""
+    from dentical.backends.sim import FAULTS as RIG
+    from dentical.commands.run import FAULTS as CLI
+
+    assert CLI == RIG
