@@ -32,7 +32,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from dentical.kinematics.payload import GravityParams, gravity_wrench
-from dentical.kinematics.rotations import invert_transform
+from dentical.kinematics.rotations import flat_rotation, invert_transform
 
 __all__ = [
     "T_sensor_tool",
@@ -137,17 +137,9 @@ class WrenchCompensator:
         self._R = tuple(float(x) for x in T[:3, :3].reshape(9))
         self._p = tuple(float(x) for x in T[:3, 3])
 
-    @staticmethod
-    def _flat(R_BS) -> Sequence[float]:
-        if isinstance(R_BS, np.ndarray):
-            return R_BS.ravel().tolist()
-        if len(R_BS) == 3:
-            return [*R_BS[0], *R_BS[1], *R_BS[2]]
-        return R_BS
-
     def sensor_wrench(self, R_BS, wrench_S: Sequence[float]) -> tuple[float, ...]:
         """Contact wrench in S about the sensor origin (N, N·m)."""
-        r00, r01, r02, r10, r11, r12, r20, r21, r22 = self._flat(R_BS)
+        r00, r01, r02, r10, r11, r12, r20, r21, r22 = flat_rotation(R_BS)
         wx, wy, wz = self._w
         # weight in S: R_BSᵀ·(m·g_B)
         gx = r00 * wx + r10 * wy + r20 * wz

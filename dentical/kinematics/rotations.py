@@ -20,6 +20,7 @@ from __future__ import annotations
 import numpy as np
 
 __all__ = [
+    "flat_rotation",
     "GIMBAL_EPS",
     "angle_between_rotations",
     "angle_between_vectors",
@@ -508,3 +509,18 @@ def euler_rate_matrix_inverse(e: np.ndarray) -> np.ndarray:
     Ei[..., 2, 1] = -sa * inv_cb
     Ei[..., 2, 2] = ca * inv_cb
     return Ei
+
+
+def flat_rotation(R) -> list[float] | tuple[float, ...]:
+    """A rotation as 9 floats, row-major, for per-tick code where numpy's call cost dominates.
+
+    Parameters
+    ----------
+    R : ndarray, shape (3, 3), nested sequences, or 9 floats
+        Returned as is when already flat.
+    """
+    if isinstance(R, np.ndarray):
+        return R.ravel().tolist()
+    if len(R) == 3:
+        return [*R[0], *R[1], *R[2]]
+    return R

@@ -1,5 +1,5 @@
 """What the plant models share: parameter checks (one line naming the parameter, its unit, the
-range), the random generator they are handed, and rotations as plain floats."""
+range) and the check of the random generator they are handed."""
 
 from __future__ import annotations
 
@@ -47,12 +47,3 @@ def generator(rng, *, default_seed: int | None = 0) -> np.random.Generator | Non
     if not isinstance(rng, np.random.Generator):
         raise InputError(f"rng must be a numpy.random.Generator, got {type(rng).__name__}")
     return rng
-
-
-def flat_rotation(R) -> Sequence[float]:
-    """A rotation as 9 floats, row-major, from a (3, 3) array, nested sequences or 9 floats."""
-    if isinstance(R, np.ndarray):
-        return R.ravel().tolist()
-    if len(R) == 3:
-        return [*R[0], *R[1], *R[2]]
-    return R

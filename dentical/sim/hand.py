@@ -34,7 +34,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from dentical.errors import InputError
-from dentical.sim._checks import check, check_vec, flat_rotation, generator
+from dentical.kinematics.rotations import flat_rotation
+from dentical.sim._checks import check, check_vec, generator
 
 __all__ = ["HandParams", "SimHand", "Trajectory"]
 

@@ -37,7 +37,8 @@ import numpy as np
 
 from dentical.errors import InputError
 from dentical.kinematics.payload import GravityParams, gravity_wrench
-from dentical.sim._checks import check, check_vec, flat_rotation, generator
+from dentical.kinematics.rotations import flat_rotation
+from dentical.sim._checks import check, check_vec, generator
 
 __all__ = [
     "HANDPIECE",
