@@ -38,6 +38,12 @@ COMMANDS: dict[str, tuple[str, str]] = {
         "Plan well-conditioned static poses for gravity-fit.",
     ),
     "run": ("dentical.commands.run:run", "Drag or drill under admittance control (--sim)."),
+    "replay": ("dentical.commands.replay:replay",
+               "Replay recorded rig data through the live controllers (rotation, admittance)."),
+    "plot": ("dentical.commands.plot:plot", "Plot a run log: forces, depth, current, states (PNG)."),
+    "experiment": ("dentical.commands.experiment:experiment",
+                   "The design document's experiments, many seeded simulations (admittance, ...)."),
+    "files": ("dentical.commands.files:files", "The file logbook: each NiTi file's uses and fatigue."),
     "synth": ("dentical.commands.synth:synth", "Generate reproducible synthetic sample data."),
     "profile": ("dentical.commands.profile:profile", "Show the calibration profile (TOML)."),
 }

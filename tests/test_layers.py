@@ -26,8 +26,9 @@ RANK = {
     "dentical.sim": 4,
     "dentical.backends": 5,
     "dentical.runtime": 6,
-    "dentical.commands": 7,
-    "dentical.cli": 8, "dentical.__main__": 9,
+    "dentical.plots": 7,
+    "dentical.commands": 8,
+    "dentical.cli": 9, "dentical.__main__": 10,
 }
 
 
