@@ -3,7 +3,7 @@
 Layers, lowest first; a module may import its own package and lower layers only::
 
     errors, __init__ → io → kinematics → calibration | control → sim → backends → runtime
-    → commands → cli
+    → plots → commands → cli
 
 calibration and control share a layer and never import each other: what both need (the
 payload model) lives in kinematics. Inside a package, modules import each other without cycles.

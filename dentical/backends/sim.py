@@ -60,6 +60,9 @@ class SimScenario:
         Length of the run (s), for placing an injected fault.
     inject : str or None
         One of :data:`FAULTS`.
+    file_damage : float
+        Fatigue damage the drilling file already carries (Miner's sum, from the file logbook;
+        docs/logbook.md#the-damage-carries-into-the-simulation): a worn file breaks sooner.
     """
 
     mode: str
@@ -80,6 +83,7 @@ class SimScenario:
     #: rotation guard act (and a file without it break) within one filing, ≈ 30 s of cutting
     canal: CanalParams = CanalParams(lock_rate=0.15)
     spindle: SpindleParams = SpindleParams()
+    file_damage: float = 0.0
 
     def __post_init__(self) -> None:
         if self.mode not in ("drag", "drill"):
@@ -156,6 +160,8 @@ class SimRig:
         self.hand = SimHand(sc.hand, r_world, origin=self.tip0) if sc.mode == "drag" else None
         self.canal = (SimCanal(sc.canal, r_world, tip0=self.tip0, axis0=self.axis0)
                       if sc.mode == "drill" else None)
+        if self.canal is not None:
+            self.canal.file.damage = sc.file_damage  # the file's history, from the logbook
         self._load = 0.0
         # the link to the robot: a velocity command takes effect `latency` after it is sent,
         # in the order sent
@@ -172,6 +178,9 @@ class SimRig:
                             "working_length": None, "straight_depth": None}
         if self.canal is not None:
             self.truth["working_length"] = self.canal.working_length
+            # the drawn misalignment of the canal with the starting tool axis
+            self.truth["canal_tilt"] = self.canal.tilt
+            self.truth["canal_offset"] = self.canal.offset
             cp = self.canal.params
             # where the canal starts to curve: the straight access ends there
             self.truth["straight_depth"] = (cp.curve_start if cp.curve_angle > 0.0
@@ -235,7 +244,7 @@ class SimRig:
         Rf = R.ravel().tolist()  # row-major: the plants take plain floats
         if self.hand is not None:
             f_base, m_base = self.hand.wrench_base(self.t, p, self._v_tip, Rf)
-            self.truth["target"] = self.hand.target_position(self.t)
+            self.truth["target"] = self.hand.last_target
             self._load = 0.0
         elif dt > 0:
             out = self.canal.step(dt, p, (Rf[2], Rf[5], Rf[8]), self._v_tip, self._spindle.rpm)

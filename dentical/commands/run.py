@@ -13,8 +13,11 @@ from dentical.commands._common import (
     json_option,
     make_table,
     output_option,
+    rotation_options,
     warn,
 )
+from dentical.commands._tuning import tuning_options
+from dentical.commands.files import logbook_option
 
 FAULTS = ("force-spike", "sensor-dropout", "robot-error")
 
@@ -44,23 +47,20 @@ FAULTS = ("force-spike", "sensor-dropout", "robot-error")
               metavar="N", help="Log one tick in N.")
 @click.option("--inject", type=click.Choice(FAULTS), default=None,
               help="Inject a fault at a seeded time in the middle of the run.")
-@click.option("--mass", type=float, default=None, metavar="KG",
-              help="Drag: translational admittance mass M (default 5 kg: τ = M/B = 50 ms).")
-@click.option("--damping", type=float, default=None, metavar="NS_M",
-              help="Drag: translational admittance damping B (default 100 N·s/m).")
-@click.option("--threshold-mA", "threshold_mA", type=float, default=400.0, show_default=True,
-              help="Motor current over which the file counts as jammed (mA).")
-@click.option("--debounce-ms", type=float, default=5.0, show_default=True,
-              help="How long the current must stay over the threshold (ms).")
-@click.option("--reverse-deg", type=float, default=90.0, show_default=True,
-              help="Reverse by this angle (deg) when jammed.")
+@tuning_options
+@rotation_options  # --threshold-mA, --debounce-ms, --reverse-deg (shared with replay)
 @click.option("--force-limit", type=float, default=None, metavar="N",
               help="Hard contact-force stop (N; default 5, soft limit 3).")
 @json_option
 @output_option()
+# the file logbook (docs/logbook.md)
+@click.option("--file-id", default=None, metavar="ID",
+              help="Record this run in the file logbook under the file ID (a retired file is "
+                   "refused); the simulated file starts with the damage recorded for it.")
+@logbook_option
 def run(sim, mode, duration, seed, profile, rate, no_reverse, realtime, log_path, log_every,
-        inject, mass, damping, threshold_mA, debounce_ms, reverse_deg, force_limit, as_json,
-        output):
+        inject, mass, damping, deadband, threshold_mA, debounce_ms, reverse_deg, force_limit,
+        as_json, output, file_id, logbook_path):
     """Drag the tool by hand or drill a canal, with every safety limit, on the simulated rig.
 
     Exit 0 when the run completes, 3 on a safety stop (force, sensor, robot, deadline,
@@ -85,24 +85,60 @@ def run(sim, mode, duration, seed, profile, rate, no_reverse, realtime, log_path
     if duration is None:
         duration = 10.0 if mode == "drag" else 60.0
     cfg = run_config(mode=mode, duration=duration, rate=rate, seed=seed, profile=prof,
-                     reverse=not no_reverse, mass=mass, damping=damping,
+                     reverse=not no_reverse, mass=mass, damping=damping, deadband=deadband,
                      threshold_mA=threshold_mA, debounce_ms=debounce_ms, reverse_deg=reverse_deg,
                      force_limit=force_limit, log_every=log_every, realtime=realtime,
                      inject=inject)
     for note in cfg.notes:
         warn(note)
-    from dentical.runtime.session import simulate
+    from dentical.runtime.session import file_document, simulate, simulate_logged
 
+    book = _open_logbook(file_id, logbook_path, {"--log": log_path, "-o": output})
     live = None if as_json or output == "-" else _live_display()
     try:
-        result = simulate(cfg, log_path=log_path, on_tick=live.update if live else None)
+        on_tick = live.update if live else None
+        if book is None:
+            result = simulate(cfg, log_path=log_path, on_tick=on_tick)
+        else:
+            result, record = simulate_logged(cfg, book, file_id, log_path=log_path,
+                                             on_tick=on_tick)
     finally:
         if live is not None:
             live.stop()
+        if book is not None:
+            book.close()
     doc = result.document()
+    if book is not None:
+        doc["file"] = file_document(result, record, book)
+        _warn_file_limits(book.path, file_id)
     deliver(output, as_json, doc, lambda: _render(doc))
     if doc["stop_reason"] != "completed":
         raise click.exceptions.Exit(3)
+
+
+def _open_logbook(file_id, logbook_path, outputs):
+    """The logbook for ``--file-id`` (None without it), opened before anything runs.
+
+    No output of the run may be the logbook: it is never overwritten.
+    """
+    if file_id is None:
+        if logbook_path is not None:
+            warn("--logbook without --file-id: this run is not recorded")
+        return None
+    from dentical.io.logbook import Logbook, check_file_id, default_path
+
+    check_file_id(file_id)
+    path = logbook_path or default_path()
+    check_outputs(outputs, inputs=[str(path)])
+    return Logbook(path)
+
+
+def _warn_file_limits(path, file_id) -> None:
+    from dentical.io.logbook import Logbook, over_limits
+
+    with Logbook(path) as book:
+        for line in over_limits(book.require_file(file_id)):
+            warn(line)
 
 
 class _LiveDisplay:
@@ -160,6 +196,12 @@ def _render(doc: dict) -> None:
                  ("file fractured", "yes" if doc["file_fractured"] else "no")]
     if doc.get("log"):
         rows.append(("log", doc["log"]))
+    if doc.get("file"):
+        f = doc["file"]
+        rows += [("file", f"{f['id']} (run {f['run_id']} in {f['logbook']})"),
+                 ("file revolutions", fmt(f["revolutions"], 1)),
+                 ("file fatigue damage", f"+{fmt(f['damage_added'], 4)} → {fmt(f['damage_total'], 4)} "
+                                         "(Miner's sum; fracture at 1)")]
     colour = "green" if doc["stop_reason"] == "completed" else "red"
     c = console()
     c.print(make_table(f"dentical run --sim --mode {doc['mode']} (seed {doc['seed']})",

@@ -27,6 +27,14 @@ Every time is in seconds of sample time, accumulated from the dt of each step (n
 the same recorded trace gives the same decisions at 100 Hz and at 1 kHz (to within a sample),
 and a seeded run reproduces bit for bit; :func:`run_trace` replays a trace open-loop.
 
+:func:`replay_trace` does the same on arrays, fast: it steps the machine sample by sample
+except over stretches where nothing can change (in ``CUT``, or in ``RESUME`` until its
+pull-back time is up; judged; with this and the two previous raw samples under the threshold:
+the median cannot pass it, no jam can start and no spike can be judged). Over such a stretch
+it advances the state exactly as the steps would (the same sums of dt, in the same order), so
+it gives the same states, events and final state bit for bit as stepping every sample
+(``fast=False``; tests/control/test_rotation.py proves it).
+
 ``enabled=False`` (the ``--no-reverse`` equivalent) keeps the spindle in ``CUT`` whatever the
 current, so that files break in simulation; jams are still counted in ``jams``.
 
@@ -36,9 +44,12 @@ Units: A, s, rpm (signed: + clockwise, the cutting direction), rad for the rever
 from __future__ import annotations
 
 import math
+from bisect import bisect_left
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import NamedTuple
+
+import numpy as np
 
 from dentical.errors import InputError
 
@@ -48,6 +59,9 @@ __all__ = [
     "RotationParams",
     "RotationState",
     "RotationStateMachine",
+    "TraceReplay",
+    "median3",
+    "replay_trace",
     "run_trace",
 ]
 
@@ -398,3 +412,141 @@ def run_trace(
         if len(dts) != len(currents):
             raise InputError(f"rotation: {len(currents)} current samples but {len(dts)} dt values")
     return [sm.step(c, d) for c, d in zip(currents, dts)], sm
+
+
+#: shortest quiet stretch worth skipping in :func:`replay_trace` (shorter ones are stepped)
+_MIN_SKIP = 8
+
+
+class TraceReplay(NamedTuple):
+    """What :func:`replay_trace` found, sample by sample.
+
+    Attributes
+    ----------
+    states : ndarray of int8, shape (N,)
+        Index into :data:`STATES` of the state after each sample.
+    jam : ndarray of bool, shape (N,)
+        A jam was detected at this sample (a reversal began, unless reversing is disabled).
+    spike : ndarray of bool, shape (N,)
+        This raw sample was over the threshold and counted in ``spikes_ignored`` (the machine
+        judges it two samples later, when it leaves the median's window).
+    machine : RotationStateMachine
+        After the last sample (its counters and state).
+    """
+
+    states: np.ndarray
+    jam: np.ndarray
+    spike: np.ndarray
+    machine: RotationStateMachine
+
+
+def median3(current_A: np.ndarray) -> np.ndarray:
+    """The detector's median of 3, for a whole trace (A, shape (N,) → (N,)).
+
+    Sample k's median is that of samples k-2, k-1 and k, the first sample standing in for the
+    two before it, exactly as :meth:`RotationStateMachine.step` computes it (finite samples).
+    """
+    x = np.asarray(current_A, dtype=float)
+    if len(x) == 0:
+        return x.copy()
+    a = np.concatenate((x[:1], x[:1], x[:-2]))[: len(x)]
+    b = np.concatenate((x[:1], x[:-1]))
+    return np.clip(x, np.minimum(a, b), np.maximum(a, b))
+
+
+def replay_trace(
+    current_A: Sequence[float] | np.ndarray,
+    dt: float | Sequence[float] | np.ndarray,
+    params: RotationParams | None = None,
+    *,
+    start: bool = True,
+    fast: bool = True,
+) -> TraceReplay:
+    """Replay a current trace open-loop, as :func:`run_trace`, on arrays and fast.
+
+    Parameters
+    ----------
+    current_A : array_like, shape (N,)
+        Motor current samples (A); non-finite ones are held as in
+        :meth:`RotationStateMachine.step`.
+    dt : float or array_like, shape (N,)
+        Sample period (s), or the time since the previous sample for each sample; > 0.
+    params : RotationParams, optional
+    start : bool
+        Start the spindle before the first sample.
+    fast : bool
+        Skip the stretches where nothing can change (module notes); False steps every sample.
+        Both give identical results.
+
+    Returns
+    -------
+    TraceReplay
+
+    Raises
+    ------
+    InputError
+        A dt that is not a positive finite time, naming the sample; mismatched lengths.
+    """
+    x = np.asarray(current_A, dtype=float)
+    if x.ndim != 1:
+        raise InputError(f"rotation: the current trace must be one column, got shape {x.shape}")
+    n = len(x)
+    d = np.asarray(dt, dtype=float)
+    if d.ndim == 0:
+        d = np.full(n, float(d))
+    elif d.shape != (n,):
+        raise InputError(f"rotation: {n} current samples but {d.size} dt values")
+    bad = ~((d > 0.0) & (d < math.inf))
+    if bad.any():
+        k = int(np.argmax(bad))
+        raise InputError(f"rotation: dt = {float(d[k])!r} s at sample {k} must be a positive, "
+                         "finite time step")
+    sm = RotationStateMachine(params)
+    if start:
+        sm.start()
+    p, s = sm.params, sm.s
+    states = np.empty(n, dtype=np.int8)
+    jam = np.zeros(n, dtype=bool)
+    spike = np.zeros(n, dtype=bool)
+    code = {name: i for i, name in enumerate(STATES)}
+    # the samples over the threshold or not finite, where a quiet stretch ends
+    loud = np.flatnonzero(~(x <= p.threshold)).tolist() + [n] if fast else [n]
+    blank = p.blanking - _EPS
+    pull_back_end = p.pull_back_time - _EPS
+    quiet = (False, False, True)  # (raw over, median over, judged) of a quiet judged sample
+    step = sm.step
+    jams, spikes = s.jams, s.spikes_ignored
+    k = 0
+    while k < n:
+        state = s.state
+        if (fast and k >= 2 and (state == "CUT" or state == "RESUME") and s.since_start >= blank
+                and s.over_time == 0.0 and not s.jam_latched):
+            end = loud[bisect_left(loud, k - 2)]  # samples k-2 .. end-1 are quiet
+            if end - k >= _MIN_SKIP:
+                # exactly what the steps would do: the same additions, in the same order
+                seg = d[k:end]
+                st = np.cumsum(np.concatenate(([s.state_time], seg)))
+                if state == "RESUME":
+                    # RESUME ends at the step whose state_time reaches the pull-back time:
+                    # skip up to it, and step it
+                    m = int(np.searchsorted(st[1:], pull_back_end, side="left"))
+                    end, seg, st = k + m, seg[:m], st[:m + 1]
+                if end - k >= _MIN_SKIP:
+                    s.t = float(np.cumsum(np.concatenate(([s.t], seg)))[-1])
+                    s.state_time = float(st[-1])
+                    s.since_start = float(np.cumsum(np.concatenate(([s.since_start], seg)))[-1])
+                    s.buf = (float(x[end - 2]), float(x[end - 1]))
+                    s.last_valid = float(x[end - 1])
+                    s.hist = (quiet, quiet)
+                    states[k:end] = code[state]
+                    k = end
+                    continue
+        states[k] = code[step(float(x[k]), float(d[k])).state]
+        if s.jams != jams:
+            jams = s.jams
+            jam[k] = True
+        if s.spikes_ignored != spikes:
+            spikes = s.spikes_ignored
+            spike[k - 2] = True
+        k += 1
+    return TraceReplay(states, jam, spike, sm)

@@ -3,7 +3,9 @@
 Headers use Mecademic names in mm and degrees (``x,y,z,alpha,beta,gamma``; ``j1..j6``) and ATI
 names in N and N·m (``fx,fy,fz,tx,ty,tz``). A unit suffix overrides the default: ``x_m``,
 ``alpha_rad``, ``fx_N``, ``tz_Nmm`` (also written ``tz [Nmm]``, ``tz_N*mm``). Values come back
-in SI. Columns the reader does not know are kept as text in :attr:`Table.extra`.
+in SI. Columns the reader does not know are kept as text in :attr:`Table.extra`; a caller
+that knows some of them (a run log's ``depth_mm``, ``rotation``) names them to
+:func:`read_table` (``numbers=``, ``text=``) to have them checked and parsed with the rest.
 
 Reading
 -------
@@ -81,6 +83,7 @@ QUANTITY: dict[str, str] = {
     **{c: "force" for c in WRENCH_COLUMNS[:3]},
     **{c: "torque" for c in WRENCH_COLUMNS[3:]},
     "t": "time",
+    "current": "current",  # motor current (plain ``current`` means mA)
 }
 
 #: accepted spellings -> canonical column
@@ -117,6 +120,9 @@ class Table:
         Unit each known column was given in, as read from the header.
     extra : mapping of str to list of str
         Columns the reader does not interpret, as text (split out of the file on first use).
+    numbers : dict of str to ndarray, shape (N,)
+        The columns named in :func:`read_table`'s ``numbers``, by header, as written in the
+        file (no unit conversion; ``nan`` cells are NaN). They stay in :attr:`extra` too.
     """
 
     source: str
@@ -124,6 +130,7 @@ class Table:
     lines: np.ndarray
     units: dict[str, str] = field(default_factory=dict)
     extra: Mapping[str, list[str]] = field(default_factory=dict)
+    numbers: dict[str, np.ndarray] = field(default_factory=dict)
 
     def __len__(self) -> int:
         return len(self.lines)
@@ -166,13 +173,16 @@ class _LazyText(Mapping):
     """Text columns, split out of the data lines the first time one is looked at.
 
     The fast path parses only numbers; a run log's unknown columns are rarely read as text,
-    so their text is not built unless asked for.
+    so their text is not built unless asked for. Columns parsed already (``read_table``'s
+    ``text``) are given in ``ready`` and do not trigger the split.
     """
 
-    def __init__(self, names: Sequence[str], load: Callable[[], dict[str, list[str]]]):
+    def __init__(self, names: Sequence[str], load: Callable[[], dict[str, list[str]]],
+                 ready: Mapping[str, list[str]] | None = None):
         self._names = tuple(names)
         self._load: Callable[[], dict[str, list[str]]] | None = load
         self._data: dict[str, list[str]] | None = None
+        self._ready = dict(ready or {})
 
     def _columns(self) -> dict[str, list[str]]:
         if self._data is None:
@@ -181,6 +191,8 @@ class _LazyText(Mapping):
         return self._data
 
     def __getitem__(self, key: str) -> list[str]:
+        if self._data is None and key in self._ready:
+            return self._ready[key]
         return self._columns()[key]
 
     def __iter__(self) -> Iterator[str]:
@@ -367,6 +379,19 @@ def _layout(name: str, header_lineno: int, header_line: str, cells: list[str],
     return _Layout(header, canon_of, units, delimiter)
 
 
+def _check_named(name: str, layout: _Layout, numbers: Sequence[str],
+                 text: Sequence[str]) -> None:
+    """Refuse a header without the uninterpreted columns a caller named (read_table)."""
+    have = set(layout.extra_names)
+    named = list(dict.fromkeys((*numbers, *text)))
+    missing = [c for c in named if c not in have]
+    if missing:
+        raise InputError(f"{name}: missing column(s) {', '.join(missing)}")
+    for c in named:
+        if layout.header.count(c) > 1:
+            raise InputError(f"{name}: column {c!r} appears twice in the header")
+
+
 def _too_few_rows(name: str, n: int, min_rows: int) -> InputError:
     return InputError(f"{name}: {n} data row(s), need at least {min_rows}")
 
@@ -400,6 +425,8 @@ def read_table(
     require: Sequence[str] = (),
     one_of: Sequence[str] = (),
     min_rows: int = 1,
+    numbers: Sequence[str] = (),
+    text: Sequence[str] = (),
 ) -> Table:
     """Read a CSV of poses, joints, wrenches and/or a run log into SI arrays.
 
@@ -416,15 +443,23 @@ def read_table(
         Column groups of which at least one must be present.
     min_rows : int
         Fewest data rows accepted.
+    numbers : sequence of str
+        Headers of columns the reader does not interpret (``depth_mm``, ``rpm``) that must be
+        present and hold numbers in every row: parsed into :attr:`Table.numbers` as written,
+        without unit conversion. ``nan`` and ``inf`` are numbers here; the caller judges them.
+    text : sequence of str
+        Headers of such columns that must be present, read as text (:attr:`Table.extra`)
+        at once (faster than the first look-up of a lazily split column).
 
     Raises
     ------
     InputError
-        With the file, line and column of the first problem.
+        With the file, line and column of the first problem, or the missing columns named.
     """
     src = _read_source(source)
-    text = None if src.data.isascii() else _decode(src.name, src.data)  # refuses non-UTF-8
-    head = _find_header(src.data, text)
+    decoded = None if src.data.isascii() else _decode(src.name, src.data)  # refuses non-UTF-8
+    numbers, text = tuple(numbers), tuple(text)
+    head = _find_header(src.data, decoded)
     if head is not None:
         lineno, header_line, body_at, body_chars = head
         delimiter = _delimiter(header_line)
@@ -433,14 +468,15 @@ def read_table(
         if not spans:  # (a quote left open in the header swallows the next lines)
             cells = next(csv.reader([header_line], delimiter=delimiter))
             layout = _layout(src.name, lineno, header_line, cells, delimiter, require, one_of)
-            ascii_body = text is None or len(text) - body_chars == len(src.data) - body_at
+            _check_named(src.name, layout, numbers, text)
+            ascii_body = decoded is None or len(decoded) - body_chars == len(src.data) - body_at
             if ascii_body:
-                table = _read_fast(src, layout, lineno, body_at, min_rows)
+                table = _read_fast(src, layout, lineno, body_at, min_rows, numbers, text)
                 if table is not None:
                     return table
-    if text is None:
-        text = src.data.decode("ascii")
-    return _read_reference(src.name, text, require, one_of, min_rows)
+    if decoded is None:
+        decoded = src.data.decode("ascii")
+    return _read_reference(src.name, decoded, require, one_of, min_rows, numbers, text)
 
 
 def _find_header(data: bytes, text: str | None) -> tuple[int, str, int, int] | None:
@@ -477,7 +513,8 @@ _ORDINARY = bytes(sorted(set(range(256)) - set(_NOT_FAST) - {10, 13, ord("#")}))
 
 
 def _read_fast(src: _Source, layout: _Layout, header_lineno: int, body_at: int,
-               min_rows: int) -> Table | None:
+               min_rows: int, numbers: Sequence[str] = (),
+               text: Sequence[str] = ()) -> Table | None:
     """The table through numpy's parser, or None when only the reference path can tell.
 
     The data lines (``src.data[body_at:]``) are ASCII.
@@ -520,6 +557,7 @@ def _read_fast(src: _Source, layout: _Layout, header_lineno: int, body_at: int,
         a = _numbers(data[body_at:end], layout, header_lineno)
     if a is None:
         return None
+    every = a if a.shape[1] == ncols else None
     if a.shape[1] > len(numeric):  # every column was a number: keep the known ones
         a = a[:, numeric]
     elif len(numeric) < ncols:  # the known columns alone: check every line's field count
@@ -559,12 +597,57 @@ def _read_fast(src: _Source, layout: _Layout, header_lineno: int, body_at: int,
                 return None
             raise InputError(msg)
 
+    body = parse_from if isinstance(parse_from, bytes) else data[body_at:end]
+    named = _named_fast(body, layout, n, every, numbers, text)
+    if named is None:
+        return None  # a named column numpy cannot vouch for: the reference path names the cell
+    nums, ready = named
+
     extra_names = layout.extra_names
     extra: Mapping[str, list[str]] = {}
     if extra_names:
-        extra = _LazyText(extra_names, lambda: _text_columns(data[body_at:end], layout, n))
+        extra = _LazyText(extra_names, lambda: _text_columns(data[body_at:end], layout, n),
+                          ready)
     return Table(source=src.name, columns={c: si[j] for j, c in enumerate(canon)},
-                 lines=lines, units=dict(layout.units), extra=extra)
+                 lines=lines, units=dict(layout.units), extra=extra, numbers=nums)
+
+
+def _named_fast(body: bytes, layout: _Layout, n: int, every: np.ndarray | None,
+                numbers: Sequence[str], text: Sequence[str],
+                ) -> tuple[dict[str, np.ndarray], dict[str, list[str]]] | None:
+    """The columns named in ``numbers`` and ``text`` through numpy's parser (data lines
+    ``body`` without comments), or None if a cell of ``numbers`` is not a number it parses.
+
+    ``every`` holds every column when all of them were numbers already.
+    """
+    def index(h: str) -> int:
+        return layout.header.index(h)  # the first of repeated names, as _text_columns keeps
+
+    nums: dict[str, np.ndarray] = {}
+    if numbers:
+        idx = [index(h) for h in numbers]
+        if every is not None:
+            got = every[:, idx]
+        else:
+            got = _loadtxt(body, layout.delimiter, 0, idx)
+            if got is None or len(got) != n:
+                return None
+        nums = {h: np.ascontiguousarray(got[:, j]) for j, h in enumerate(numbers)}
+    ready: dict[str, list[str]] = {}
+    if text:
+        idx = [index(h) for h in text]
+        try:
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")
+                cells = np.loadtxt(io.BytesIO(body), dtype=str, delimiter=layout.delimiter,
+                                   comments=None, quotechar=None, usecols=idx, ndmin=2,
+                                   encoding="utf-8")
+        except (ValueError, UnicodeError):
+            cells = None
+        if cells is not None and len(cells) == n:
+            # stripped, as the reference path's cells are
+            ready = {h: np.char.strip(cells[:, j]).tolist() for j, h in enumerate(text)}
+    return nums, ready
 
 
 def _numbers(source: bytes | str, layout: _Layout, skip: int) -> np.ndarray | None:
@@ -655,7 +738,8 @@ def _text_columns(body: bytes, layout: _Layout, n: int) -> dict[str, list[str]]:
 
 
 def _read_reference(name: str, text: str, require: Sequence[str], one_of: Sequence[str],
-                    min_rows: int) -> Table:
+                    min_rows: int, numbers: Sequence[str] = (),
+                    text_columns: Sequence[str] = ()) -> Table:
     """The line-by-line reader: the reference for values, line numbers and every message."""
     records = [
         (lineno, line)
@@ -668,6 +752,7 @@ def _read_reference(name: str, text: str, require: Sequence[str], one_of: Sequen
     delimiter = _delimiter(header_line)
     reader = csv.reader([r[1] for r in records], delimiter=delimiter)
     layout = _layout(name, records[0][0], header_line, next(reader), delimiter, require, one_of)
+    _check_named(name, layout, numbers, text_columns)
     header, canon_of = layout.header, layout.canon_of
 
     data = list(reader)
@@ -701,7 +786,22 @@ def _read_reference(name: str, text: str, require: Sequence[str], one_of: Sequen
                 raise InputError(msg)
             values[canon][i] = v_si
     lines = np.array([r[0] for r in records[1:]], dtype=int)
-    return Table(source=name, columns=values, lines=lines, units=dict(layout.units), extra=extra)
+    nums = {h: _named_numbers(name, lines, header.index(h) + 1, h, extra[h]) for h in numbers}
+    return Table(source=name, columns=values, lines=lines, units=dict(layout.units), extra=extra,
+                 numbers=nums)
+
+
+def _named_numbers(name: str, lines: np.ndarray, col: int, h: str,
+                   cells: list[str]) -> np.ndarray:
+    """A column named in ``read_table(numbers=...)`` as floats; the first bad cell named."""
+    out = np.empty(len(cells))
+    for i, cell in enumerate(cells):
+        try:
+            out[i] = float(cell)
+        except ValueError:
+            raise InputError(f"{name}: line {int(lines[i])}, column {col} ({h}): {cell!r} is "
+                             "not a number" + _number_hint(cell)) from None
+    return out
 
 
 def _number_hint(cell: str) -> str:
@@ -782,6 +882,37 @@ def format_csv(header: Sequence[str], rows: Iterable[Sequence[float]] | np.ndarr
         ``-0.000``).
     """
     return "".join(_csv_chunks(header, rows, fmt, negative_zeros))
+
+
+def format_columns(header: Sequence[str], columns: Sequence[Sequence], formats: Sequence[str]
+                   ) -> str:
+    """Columns of numbers and of text as CSV text with a header line.
+
+    Parameters
+    ----------
+    header : sequence of str
+        Column names, written as they are.
+    columns : sequence of array_like, each of length N
+        One per header name: numbers, or (with ``"%s"``) text cells, written as they are
+        (names such as a state, without commas or quotes).
+    formats : sequence of str
+        One printf conversion per column: ``"%.6f"`` for numbers, ``"%s"`` for text.
+    """
+    if not len(header) == len(columns) == len(formats):
+        raise ValueError(f"{len(header)} names, {len(columns)} columns, {len(formats)} formats")
+    lengths = {len(c) for c in columns}
+    if len(lengths) > 1:
+        raise ValueError(f"columns of different lengths {sorted(lengths)}")
+    specs = [f if f == "%s" else _printf(f) for f in formats]
+    cells = [list(c) if f == "%s" else np.asarray(c, dtype=float).tolist()
+             for c, f in zip(columns, specs)]
+    line = ",".join(specs) + "\n"
+    out = [",".join(header) + "\n"]
+    n, step = (lengths.pop() if lengths else 0), max(1, 65536 // max(1, len(cells)))
+    for i in range(0, n, step):
+        block = [v for row in zip(*(c[i:i + step] for c in cells)) for v in row]
+        out.append((line * (len(block) // len(cells))) % tuple(block))
+    return "".join(out)
 
 
 def write_csv(

@@ -19,6 +19,7 @@ UNIT_FACTORS: dict[str, dict[str, float]] = {
     "torque": {"nm": 1.0, "nmm": 1e-3, "mnm": 1e-3, "ncm": 1e-2},
     "time": {"s": 1.0, "ms": 1e-3, "us": 1e-6},
     "mass": {"kg": 1.0, "g": 1e-3},
+    "current": {"a": 1.0, "ma": 1e-3},
 }
 
 #: how messages print a unit key of ``UNIT_FACTORS``
@@ -29,6 +30,7 @@ UNIT_SYMBOL: dict[str, str] = {
     "nm": "N·m", "nmm": "N·mm", "mnm": "mN·m", "ncm": "N·cm",
     "s": "s", "ms": "ms", "us": "µs",
     "kg": "kg", "g": "g",
+    "a": "A", "ma": "mA",
 }
 
 #: |angle| (deg) beyond which an input angle is refused as a mistake (usually a unit slip)
@@ -47,6 +49,7 @@ PLAUSIBLE_MAX_SI: dict[str, float] = {
     "torque": 1e4,  # N·m
     "time": 1e10,  # s, ≈ 317 years: a Unix time in s passes, one in ms does not
     "mass": 1e3,  # kg
+    "current": 1e3,  # A: the spindle draws < 3 A, its artefacts reach 10 A
 }
 
 #: the unit assumed when a header has no suffix (Mecademic and ATI conventions)
@@ -57,6 +60,7 @@ DEFAULT_UNIT: dict[str, str] = {
     "torque": "nm",
     "time": "s",
     "mass": "kg",
+    "current": "ma",  # motor current is logged in mA (docs/control.md#current-on-the-real-rig)
 }
 
 

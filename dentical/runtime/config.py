@@ -27,7 +27,7 @@ from dentical.kinematics.api import tool_transform_from_settrf
 from dentical.kinematics.payload import GravityParams, T_flange_sensor_from_section
 from dentical.sim.sensor import HANDPIECE
 
-__all__ = ["DEFAULT_Q0_DEG", "DEFAULT_TRF_MM_DEG", "RunConfig", "run_config"]
+__all__ = ["DEFAULT_Q0_DEG", "DEFAULT_TRF_MM_DEG", "RunConfig", "rotation_params", "run_config"]
 
 #: the start pose: flange pointing down over the workspace, far from every singularity
 DEFAULT_Q0_DEG = (0.0, 10.0, 10.0, 0.0, 70.0, 0.0)
@@ -110,6 +110,7 @@ def run_config(
     reverse: bool = True,
     mass: float | None = None,
     damping: float | None = None,
+    deadband: float | None = None,
     threshold_mA: float = 400.0,
     debounce_ms: float = 5.0,
     reverse_deg: float | None = 90.0,
@@ -127,6 +128,9 @@ def run_config(
     ----------
     mass, damping : float, optional
         Drag mode's translational M (kg) and B (N·s/m); the rotational axes keep the preset.
+    deadband : float, optional
+        Drag mode's force deadband pick-up on x, y, z (N, 0 to 40: the Mini40's Fx, Fy range);
+        the drop-out is half of it and the torques keep theirs.
     threshold_mA, debounce_ms, reverse_deg, reverse_ms, max_reversals, window_s
         The file-rotation guard (docs/control.md#state-machine).
     force_limit : float, optional
@@ -172,7 +176,55 @@ def run_config(
         if damping is not None:
             B[:3] = [_positive("--damping", damping, 0.0, 1e5, "N·s/m")] * 3
         adm = replace(adm, M=tuple(M), B=tuple(B))
-    rot = RotationParams(
+    band = DRILL_DEADBAND if mode == "drill" else DEADBAND_ON
+    if deadband is not None:
+        on = _positive("--deadband", deadband, 0.0, 40.0, "N", zero_ok=True)
+        if mode == "drag":
+            band = (on,) * 3 + band[3:]
+    rot = rotation_params(reverse=reverse, threshold_mA=threshold_mA, debounce_ms=debounce_ms,
+                          reverse_deg=reverse_deg, reverse_ms=reverse_ms,
+                          max_reversals=max_reversals, window_s=window_s)
+    limits = SafetyLimits() if force_limit is None else SafetyLimits(
+        force_hard=_positive("--force-limit", force_limit, 0.0, 100.0, "N"),
+        force_soft=min(3.0, 0.6 * force_limit))
+    return RunConfig(
+        mode=mode, duration=duration, rate=rate, seed=seed,
+        q0=tuple(v * DEG for v in DEFAULT_Q0_DEG), T_flange_tool=T_flange_tool,
+        T_flange_sensor=T_flange_sensor, gravity=gravity, admittance=adm, rotation=rot,
+        limits=limits, deadband=band,
+        log_every=log_every, realtime=realtime, inject=inject, notes=tuple(notes),
+    )
+
+
+def rotation_params(
+    *,
+    reverse: bool = True,
+    threshold_mA: float = 400.0,
+    debounce_ms: float = 5.0,
+    reverse_deg: float | None = 90.0,
+    reverse_ms: float | None = None,
+    max_reversals: int = 3,
+    window_s: float = 2.0,
+) -> RotationParams:
+    """The file-rotation guard from the options of ``run`` and ``replay rotation``.
+
+    Parameters
+    ----------
+    reverse : bool
+        False: never reverse (``--no-reverse``); jams are still counted.
+    threshold_mA, debounce_ms : float
+        Jam current (mA) and how long the median must stay over it (ms).
+    reverse_deg, reverse_ms : float or None
+        A reversal's angle (deg) and time (ms); the first reached ends it.
+    max_reversals : int
+        Reversals within ``window_s`` (s) that end in RETRACT.
+
+    Raises
+    ------
+    InputError
+        One line naming the option (docs/control.md#state-machine).
+    """
+    return RotationParams(
         threshold=_positive("--threshold-mA", threshold_mA, 0.0, 1e5, "mA") * 1e-3,
         debounce=_positive("--debounce-ms", debounce_ms, 0.0, 1e4, "ms", zero_ok=True) * 1e-3,
         reverse_angle=None if reverse_deg is None else
@@ -181,16 +233,6 @@ def run_config(
         _positive("--reverse-ms", reverse_ms, 0.0, 1e4, "ms") * 1e-3,
         max_reversals=max_reversals, window=_positive("--window", window_s, 0.0, 3600.0, "s"),
         enabled=reverse,
-    )
-    limits = SafetyLimits() if force_limit is None else SafetyLimits(
-        force_hard=_positive("--force-limit", force_limit, 0.0, 100.0, "N"),
-        force_soft=min(3.0, 0.6 * force_limit))
-    return RunConfig(
-        mode=mode, duration=duration, rate=rate, seed=seed,
-        q0=tuple(v * DEG for v in DEFAULT_Q0_DEG), T_flange_tool=T_flange_tool,
-        T_flange_sensor=T_flange_sensor, gravity=gravity, admittance=adm, rotation=rot,
-        limits=limits, deadband=DRILL_DEADBAND if mode == "drill" else DEADBAND_ON,
-        log_every=log_every, realtime=realtime, inject=inject, notes=tuple(notes),
     )
 
 

@@ -23,29 +23,20 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 
 import numpy as np
 
 from dentical.backends.base import ArmBackend, Clock, ForceSensorBackend, SpindleBackend
-from dentical.control.admittance import Admittance
-from dentical.control.drilling import DrillController
-from dentical.control.filters import WrenchFilter
-from dentical.control.rotation import RotationStateMachine
-from dentical.control.supervisor import Supervisor, Verdict
-from dentical.control.velocity import MapperParams, VelocityMapper
-from dentical.control.wrench import T_sensor_tool, WrenchCompensator
+from dentical.control.supervisor import Verdict
 from dentical.io.csvio import CsvStream
-from dentical.kinematics.pinocchio_model import PinocchioKinematics
 from dentical.kinematics.rotations import euler_xyz_from_matrix
-from dentical.runtime.config import RunConfig, workspace_box
+from dentical.runtime.config import RunConfig
+from dentical.runtime.pipeline import build_chain
 
 __all__ = ["LOG_COLUMNS", "RunSummary", "TickInfo", "run_loop"]
 
 _DEG = 180.0 / math.pi
-#: largest tool twist per axis (m/s, rad/s): dragging at a brisk hand speed, drilling slowly
-DRAG_TWIST_MAX = (0.05, 0.05, 0.05, 0.5, 0.5, 0.5)
-DRILL_TWIST_MAX = (0.005, 0.005, 0.005, 0.1, 0.1, 0.1)
 #: fraction of the cutting speed the file creeps forward at while a reversal waits for the arm,
 #: and the longest it waits (s)
 CREEP = 0.05
@@ -154,32 +145,17 @@ def run_loop(
     """
     robot = arm.robot
     dt = config.dt
-    kin = PinocchioKinematics(robot, config.T_flange_tool)
-    comp = WrenchCompensator(config.gravity, T_sensor_tool(config.T_flange_sensor,
-                                                           config.T_flange_tool))
-    R_tool_sensor = config.T_flange_tool[:3, :3].T @ config.T_flange_sensor[:3, :3]
-    filt = WrenchFilter(on=config.deadband)
-    s0 = arm.read()
-    T0, _ = kin.fk_jacobian(s0.q, "tool")
-    tip0, axis0 = T0[:3, 3].tolist(), T0[:3, 2].tolist()
-    box = workspace_box(np.asarray(tip0))
-    limits = (config.limits if config.limits.workspace is not None
-              else replace(config.limits, workspace=box))
-    # twist clamp (docs/control.md#safety-layer row 4): bounds speed whatever the force
-    twist_max = DRILL_TWIST_MAX if config.mode == "drill" else DRAG_TWIST_MAX
-    mapper = VelocityMapper(MapperParams.for_robot(robot, box=box, twist_max=twist_max))
-    supervisor = Supervisor(limits, q_lower=tuple(robot.lower), q_upper=tuple(robot.upper))
+    # the chain replay builds too (runtime/pipeline.py), copied into locals: no attribute
+    # lookups per tick
+    chain = build_chain(config, robot, arm.read().q)
+    kin, comp, R_tool_sensor, filt = chain.kin, chain.comp, chain.R_tool_sensor, chain.filt
+    mapper, supervisor, admittance = chain.mapper, chain.supervisor, chain.admittance
+    drill, rotation, tip0, axis0 = chain.drill, chain.rotation, chain.tip0, chain.axis0
     drilling = config.mode == "drill"
-    admittance = Admittance(config.admittance)
-    drill = DrillController(config.drill) if drilling else None
-    rotation = RotationStateMachine(config.rotation) if drilling else None
-    # tare: the first `tare_time` s the arm holds still, out of contact, and the mean of the
-    # compensated wrench becomes its zero (the sensor's software bias). What it removes is the
-    # calibration's residual at this orientation, which would otherwise sit above the drill's
-    # fine deadband and drive the tool on its own
-    tare_ticks = max(1, round(config.tare_time * config.rate))
-    tare_sum = [0.0] * 6
-    tare_n = 0
+    # tare (Tare): the first `tare_time` s the arm holds still and the mean of the compensated
+    # wrench becomes its zero
+    tare = chain.tare
+    taring = True
     offset = (0.0,) * 6
     creep_since = None
 
@@ -206,11 +182,10 @@ def run_loop(
             if sample is not None:
                 R_BS = R_BT @ R_tool_sensor
                 w_tip = comp.tool_wrench(R_BS.ravel().tolist(), sample.wrench)
-                if tare_n < tare_ticks:
-                    tare_n += 1
-                    tare_sum = [a + b for a, b in zip(tare_sum, w_tip)]
-                    if tare_n == tare_ticks:
-                        offset = tuple(v / tare_n for v in tare_sum)
+                if taring:
+                    if tare.add(w_tip):
+                        taring = False
+                        offset = tare.offset
                         if rotation is not None:
                             rotation.start()
                 else:
@@ -256,7 +231,7 @@ def run_loop(
                         break
                 arm.command_velocity(qdot)
                 rot_state = "STOPPED"
-            elif tare_n < tare_ticks:
+            elif taring:
                 qdot = zero  # hold still while the tare averages
                 arm.command_velocity(qdot)
                 rot_state, phase = "IDLE", "tare"

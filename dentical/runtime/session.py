@@ -6,16 +6,20 @@ construction of the backends differs (docs/simulation.md).
 
 from __future__ import annotations
 
+import contextlib
 import math
 from dataclasses import dataclass
 
 from dentical.backends.sim import SimRig, SimScenario
+from dentical.errors import InputError
 from dentical.io.csvio import CsvStream
+from dentical.io.logbook import Logbook, RunRecord, RunUsage
 from dentical.kinematics.model_files import load_robot_model
 from dentical.runtime.config import RunConfig
-from dentical.runtime.loop import LOG_COLUMNS, RunSummary, run_loop
+from dentical.runtime.filelife import FileMeter
+from dentical.runtime.loop import CREEP_MAX, LOG_COLUMNS, RunSummary, run_loop
 
-__all__ = ["SessionResult", "simulate"]
+__all__ = ["SessionResult", "file_document", "simulate", "simulate_logged"]
 
 
 @dataclass
@@ -26,6 +30,14 @@ class SessionResult:
     summary: RunSummary
     working_length: float | None
     log: str | None
+    #: what the run did to the file (with ``meter_file``), and the damage it started with
+    usage: RunUsage | None = None
+    file_damage: float = 0.0
+    #: the motor current's estimate of the damage added (docs/logbook.md), beside the model's
+    damage_from_current: float | None = None
+    #: the drawn misalignment of the canal with the starting tool axis (rad, m), drill only
+    canal_tilt: float | None = None
+    canal_offset: float | None = None
 
     def document(self) -> dict:
         """The ``--json`` summary (mm, deg, N, N·cm, s), see the README."""
@@ -60,6 +72,8 @@ class SessionResult:
                                          else math.degrees(m["alignment_at_length"])),
                 time_to_length_s=m["time_to_length"],
                 completeness=m["completeness"],
+                canal_tilt_deg=None if self.canal_tilt is None else math.degrees(self.canal_tilt),
+                canal_offset_mm=None if self.canal_offset is None else self.canal_offset * 1e3,
             )
         doc["log"] = self.log
         doc["notes"] = list(c.notes)
@@ -67,24 +81,147 @@ class SessionResult:
 
 
 def simulate(config: RunConfig, *, log_path: str | None = None, on_tick=None,
-             robot_model: str | None = None, measure_ticks: bool = False) -> SessionResult:
+             robot_model: str | None = None, measure_ticks: bool = False,
+             file_damage: float = 0.0, meter_file: bool = False, on_usage=None,
+             usage_every: float = 1.0) -> SessionResult:
     """Run ``config`` on a fresh simulated rig seeded with ``config.seed``.
 
     The simulated world's truth: the tool and sensor sit where the profile says, and the
     payload is the profile's ``[gravity]`` (the nominal handpiece without one). The sensor's
     bias then drifts and its samples are noisy, as on the rig.
+
+    Parameters
+    ----------
+    file_damage : float
+        Miner's sum the drilling file starts with (from the logbook): a worn file breaks sooner.
+    meter_file : bool
+        Count what the run does to the file (revolutions, reversals, peak torque, damage added:
+        :class:`~dentical.runtime.filelife.FileMeter`) into ``SessionResult.usage``. Implied by
+        ``on_usage``.
+    on_usage : callable, optional
+        Called with a :class:`~dentical.io.logbook.RunUsage` (the run so far) every
+        ``usage_every`` s of run time, and once more if the run raises, before the exception
+        goes on: what a crash would otherwise lose.
     """
+    if not (math.isfinite(file_damage) and file_damage >= 0.0):
+        raise InputError(f"file damage {file_damage!r}: expected a finite Miner's sum ≥ 0")
     robot = load_robot_model(robot_model)
     scenario = SimScenario(mode=config.mode, seed=config.seed, q0=config.q0, payload=config.gravity,
                            T_flange_sensor=config.T_flange_sensor,
                            T_flange_tool=config.T_flange_tool, duration=config.duration,
-                           inject=config.inject)
+                           inject=config.inject, file_damage=file_damage)
     rig = SimRig(robot, scenario, realtime=config.realtime)
+    meter = None
+    spindle = rig.spindle
+    if meter_file or on_usage is not None:
+        meter = spindle = FileMeter(
+            rig.spindle, rig.clock, truth=rig.truth,
+            hold_off=config.rotation.reverse_duration + CREEP_MAX)
+
+    def usage() -> RunUsage:
+        f = rig.canal.file if rig.canal is not None else None
+        return meter.usage(0.0 if f is None else f.damage - file_damage, rig.t)
+
+    hook = on_tick
+    if on_usage is not None:
+        last = [0.0]
+
+        def hook(tick):  # the caller's hook, plus the usage every usage_every s of run time
+            if tick.t - last[0] >= usage_every:
+                last[0] = tick.t
+                on_usage(usage())
+            if on_tick is not None:
+                on_tick(tick)
     log = None
     if log_path:
         log = CsvStream(log_path, [c for c, _ in LOG_COLUMNS], [f for _, f in LOG_COLUMNS])
-    summary = run_loop(config, rig.arm, rig.sensor, rig.spindle, rig.clock, log=log,
-                       truth=rig.truth, on_tick=on_tick, measure_ticks=measure_ticks,
-                       judge_deadline=config.realtime)
+    try:
+        summary = run_loop(config, rig.arm, rig.sensor, spindle, rig.clock, log=log,
+                           truth=rig.truth, on_tick=hook, measure_ticks=measure_ticks,
+                           judge_deadline=config.realtime)
+    except BaseException:
+        if on_usage is not None:
+            # what the run did up to the crash; the crash itself, not a failing record, goes on
+            with contextlib.suppress(Exception):
+                on_usage(usage())
+        raise
     wl = rig.truth.get("working_length")
-    return SessionResult(config, summary, wl, log_path)
+    result = SessionResult(config, summary, wl, log_path, file_damage=file_damage,
+                           canal_tilt=rig.truth.get("canal_tilt"),
+                           canal_offset=rig.truth.get("canal_offset"))
+    if meter is not None:
+        u = usage()
+        m = summary.metrics
+        # the loop's own counts where it has them: the same reads, the authoritative figures
+        result.usage = RunUsage(u.revolutions, m.get("reversals", u.reversals),
+                                max(u.peak_torque, m.get("max_torque", 0.0)), u.damage,
+                                summary.sim_seconds)
+        result.damage_from_current = meter.current.damage
+    return result
+
+
+def file_document(result: SessionResult, record: RunRecord, logbook: Logbook) -> dict:
+    """The ``file`` entry of ``run --file-id``'s JSON (rev, N·cm, Miner's sum), see the README.
+
+    ``damage_total`` is the simulated file's Miner's sum at the end (the logbook's earlier sum
+    plus this run's); ``damage_from_current`` is what the real rig's current-based estimate
+    would have recorded for this run (docs/logbook.md#damage-from-the-motor-current).
+    """
+    return {
+        "id": record.file_id,
+        "run_id": record.id,
+        "logbook": str(logbook.path),
+        "revolutions": record.revolutions,
+        "reversals": record.reversals,
+        "peak_torque_Ncm": record.peak_torque_Ncm,
+        "damage_start": record.damage_start,
+        "damage_added": record.damage,
+        "damage_total": record.damage_start + record.damage,
+        "damage_from_current": result.damage_from_current,
+        "status": record.status,
+    }
+
+
+def simulate_logged(config: RunConfig, logbook: Logbook, file_id: str, **kw) -> tuple[
+        SessionResult, RunRecord]:
+    """:func:`simulate` one run of the file ``file_id``, recorded in ``logbook`` as it goes.
+
+    The run's row is written before the run starts, updated every simulated second and
+    completed at the end, each in its own committed transaction (docs/logbook.md#crash-safety);
+    a run that raises is recorded as ``crashed`` with what it had done, then the exception goes
+    on. The simulated file starts with the damage the logbook has summed for it.
+
+    Parameters
+    ----------
+    config : RunConfig
+    logbook : Logbook
+    file_id : str
+    **kw
+        Passed to :func:`simulate` (``log_path``, ``on_tick``...).
+
+    Returns
+    -------
+    result : SessionResult
+    record : RunRecord
+        The run as the logbook now has it.
+
+    Raises
+    ------
+    InputError
+        A retired file, before anything runs.
+    """
+    run_id, damage0 = logbook.start_run(file_id, mode=config.mode, seed=config.seed, kind="sim")
+    last = [RunUsage()]
+
+    def record(u: RunUsage) -> None:
+        last[0] = u
+        logbook.update_run(run_id, u)
+
+    try:
+        result = simulate(config, file_damage=damage0, on_usage=record, **kw)
+    except BaseException as exc:
+        with contextlib.suppress(Exception):  # the logbook may be what failed: raise the cause
+            logbook.finish_run(run_id, last[0], f"crashed: {type(exc).__name__}",
+                               status="crashed")
+        raise
+    return result, logbook.finish_run(run_id, result.usage, result.summary.stop_reason)

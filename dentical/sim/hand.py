@@ -128,6 +128,8 @@ class SimHand:
         self._traj = trajectory
         self._R_target = None if orientation is None else list(flat_rotation(orientation))
         self.held = True
+        #: target position (m) of the last :meth:`wrench_base` call, for the run's ground truth
+        self.last_target = o
 
     def target(self, t: float) -> tuple[tuple[float, float, float], tuple[float, float, float]]:
         """Target position (m) and velocity (m/s) at time ``t`` (s), base frame."""
@@ -172,9 +174,12 @@ class SimHand:
         """
         zero = (0.0, 0.0, 0.0)
         if not self.held:
+            self.last_target = self.target(t)[0]
             return zero, zero
         p = self.params
-        (tx, ty, tz), (ux, uy, uz) = self.target(t)
+        pt, (ux, uy, uz) = self.target(t)
+        self.last_target = pt
+        tx, ty, tz = pt
         px, py, pz = p_tip.tolist() if isinstance(p_tip, np.ndarray) else p_tip
         vx, vy, vz = v_tip.tolist() if isinstance(v_tip, np.ndarray) else v_tip
         K, D = p.stiffness, p.damping

@@ -13,10 +13,15 @@ import math
 
 import numpy as np
 import pytest
+from hypothesis import given
+from hypothesis import strategies as st
 
 from dentical.control.rotation import (
+    STATES,
     RotationParams,
     RotationStateMachine,
+    median3,
+    replay_trace,
     run_trace,
 )
 from dentical.errors import InputError
@@ -235,3 +240,97 @@ def test_invalid_params_are_refused(change, match):
 def test_bad_dt_is_refused(dt):
     with pytest.raises(InputError, match="dt"):
         RotationStateMachine().step(0.03, dt)
+
+
+# --- replay_trace: the array replay and its fast path -----------------------------------------
+
+
+def test_median3_is_the_median_of_each_window(rng):
+    x = rng.normal(0.0, 1.0, 50)
+    padded = np.concatenate(([x[0], x[0]], x))
+    expected = np.median(np.stack([padded[:-2], padded[1:-1], padded[2:]]), axis=0)
+    assert np.array_equal(median3(x), expected)
+    assert median3(np.array([])).shape == (0,)
+
+
+@pytest.mark.parametrize("rate", RATES)
+def test_replay_trace_agrees_with_run_trace(rate):
+    t, i = trace(rate, 8.0, jams=[(1.0, 0.03, 2.5), (3.0, 0.03, 2.5), (3.6, 0.04, 2.0),
+                                  (4.2, 0.03, 3.0)], spikes=[0.5, 2.0, 2.5])
+    cmds, sm = run_trace(i, 1.0 / rate)
+    rep = replay_trace(i, 1.0 / rate)
+    assert [STATES[k] for k in rep.states] == [c.state for c in cmds]
+    assert rep.machine.s == sm.s
+    # the events: where each jam was detected and which samples were the spikes
+    assert np.array_equal(t[rep.jam], [tk for (tk, s) in transitions(t, cmds) if s == "REVERSE"])
+    assert np.allclose(t[rep.spike], [0.5, 2.0, 2.5])
+    assert rep.machine.spikes_ignored == 3 and rep.machine.s.state == "RETRACT"
+
+
+def _segments():
+    """One piece of a trace: (kind, length in samples, level in A)."""
+    return st.tuples(st.sampled_from(["quiet", "quiet", "jam", "spike", "nan", "near"]),
+                     st.integers(1, 120), st.floats(0.0, 4.0))
+
+
+@given(pieces=st.lists(_segments(), min_size=1, max_size=25),
+       variable_dt=st.booleans(),
+       rate=st.sampled_from([100.0, 1000.0, 2500.0]),
+       threshold=st.floats(0.2, 1.0), debounce=st.floats(0.0, 0.02),
+       blanking=st.floats(0.0, 0.08), pull_back=st.floats(0.0, 0.3),
+       max_reversals=st.integers(1, 4), window=st.floats(0.05, 3.0), enabled=st.booleans(),
+       start=st.booleans(), seed=st.integers(0, 2**16))
+def test_the_fast_path_is_exactly_stepping_every_sample(pieces, variable_dt, rate, threshold,
+                                                        debounce, blanking, pull_back,
+                                                        max_reversals, window, enabled, start,
+                                                        seed):
+    """Skipping quiet stretches changes nothing: states, events and the final state, bit for bit."""
+    r = np.random.default_rng(seed)
+    parts = []
+    for kind, n, level in pieces:
+        base = 0.04 + 0.02 * r.standard_normal(n)
+        if kind == "jam":
+            base = np.full(n, threshold + 0.1 + level)
+        elif kind == "spike":
+            base[r.integers(n)] = threshold + level + 0.01
+        elif kind == "nan":
+            base[r.integers(n)] = np.nan
+        elif kind == "near":  # hovering about the threshold
+            base = threshold + 0.02 * r.standard_normal(n)
+        parts.append(base)
+    x = np.concatenate(parts)
+    dt = r.uniform(0.5, 1.5, len(x)) / rate if variable_dt else 1.0 / rate
+    p = RotationParams(threshold=threshold, debounce=debounce, blanking=blanking,
+                       pull_back_time=pull_back, max_reversals=max_reversals, window=window,
+                       enabled=enabled)
+    fast = replay_trace(x, dt, p, start=start)
+    slow = replay_trace(x, dt, p, start=start, fast=False)
+    assert np.array_equal(fast.states, slow.states)
+    assert np.array_equal(fast.jam, slow.jam) and np.array_equal(fast.spike, slow.spike)
+    assert fast.machine.s == slow.machine.s  # every accumulator, to the last bit
+    # and stepping every sample is the live machine's own run_trace
+    cmds, sm = run_trace(x, dt, p, start=start)
+    assert [STATES[k] for k in slow.states] == [c.state for c in cmds]
+    assert slow.machine.s == sm.s
+    assert int(slow.jam.sum()) == sm.jams and int(slow.spike.sum()) == sm.spikes_ignored
+
+
+def test_the_fast_path_is_taken_and_exact_on_a_long_trace(rng):
+    """A 60 s trace at 1 kHz: the skipped stretches sum dt as 60 000 steps would."""
+    t, i = trace(1000, 60.0, jams=[(k * 7.3 + 1.0, 0.03, 2.5) for k in range(8)],
+                 spikes=[k * 3.1 + 0.5 for k in range(19)])
+    i = i + rng.normal(0.0, 0.01, len(i))
+    fast, slow = replay_trace(i, 0.001), replay_trace(i, 0.001, fast=False)
+    assert fast.machine.s == slow.machine.s and np.array_equal(fast.states, slow.states)
+    assert fast.machine.s.t == sum([0.001] * len(i))  # a plain left-to-right sum, bit for bit
+    assert fast.machine.reversals == 8 and fast.machine.spikes_ignored == 19
+
+
+@pytest.mark.parametrize("dt, match", [
+    ([0.001, 0.0, 0.001], "dt = 0.0 s at sample 1"),
+    ([0.001, 0.001, float("nan")], "at sample 2"),
+    ([0.001, 0.001], "3 current samples but 2 dt values"),
+])
+def test_replay_trace_refuses_bad_dt(dt, match):
+    with pytest.raises(InputError, match=match):
+        replay_trace([0.04, 0.04, 0.04], dt)
