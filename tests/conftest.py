@@ -6,6 +6,8 @@ import numpy as np
 import pytest
 from hypothesis import HealthCheck, settings
 
+from dentical.runtime.sample_drag import SAMPLE_PROFILE
+
 settings.register_profile(
     "dentical", deadline=None, max_examples=60, suppress_health_check=[HealthCheck.too_slow]
 )
@@ -26,17 +28,8 @@ def rng():
     return np.random.default_rng(20261213)
 
 
-PROFILE = """\
-[axis]
-settrf = [79.9, 0.1, 77.9, 3.0, -4.0, 0.0]
-
-[gravity]
-mass_kg = 0.1716
-com_mm = [2.006, -2.398, 45.673]
-force_bias_N = [0.0463, -0.0259, 0.0592]
-torque_bias_Nm = [0.00192, -0.00126, 0.00028]
-sensor_mount = [0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
-"""
+#: the sample handpiece's profile: [axis] and [gravity] as the sample calibration data give them
+PROFILE = SAMPLE_PROFILE
 
 
 @pytest.fixture

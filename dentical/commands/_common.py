@@ -48,46 +48,6 @@ trf_option = click.option(
 )
 
 
-def rotation_options(f):
-    """The file-rotation guard's options, shared by ``run`` and ``replay rotation``.
-
-    ``--threshold-mA``, ``--debounce-ms``, ``--reverse-deg``: the names, defaults and help are
-    defined once here; the values are validated by
-    :func:`dentical.runtime.config.rotation_params` (docs/control.md#state-machine).
-    """
-    for opt in reversed((
-        click.option("--threshold-mA", "threshold_mA", type=float, default=400.0,
-                     show_default=True,
-                     help="Motor current over which the file counts as jammed (mA)."),
-        click.option("--debounce-ms", type=float, default=5.0, show_default=True,
-                     help="How long the current must stay over the threshold (ms)."),
-        click.option("--reverse-deg", type=float, default=90.0, show_default=True,
-                     help="Reverse by this angle (deg) when jammed."),
-    )):
-        f = opt(f)
-    return f
-
-
-def rotation_extra_options(f):
-    """More of the rotation guard: ``--reverse-ms``, ``--max-reversals``, ``--window``.
-
-    :func:`dentical.runtime.config.rotation_params` takes them too; ``replay rotation`` has
-    them (a command adds both decorators to have all six).
-    """
-    for opt in reversed((
-        click.option("--reverse-ms", type=float, default=None, metavar="MS",
-                     help="Also end a reversal after this time (ms); the first of angle and "
-                          "time reached ends it."),
-        click.option("--max-reversals", type=click.IntRange(1, 1000), default=3,
-                     show_default=True,
-                     help="Reversals within --window that end in RETRACT (stop and alarm)."),
-        click.option("--window", "window_s", type=float, default=2.0, show_default=True,
-                     metavar="S", help="Window for --max-reversals (s)."),
-    )):
-        f = opt(f)
-    return f
-
-
 #: a random seed: numpy takes any non-negative integer; 32 bits are plenty and print well
 SEED = click.IntRange(0, 2**32 - 1)
 

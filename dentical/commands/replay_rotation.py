@@ -12,10 +12,9 @@ from dentical.commands._common import (
     json_option,
     make_table,
     output_option,
-    rotation_extra_options,
-    rotation_options,
     warn,
 )
+from dentical.commands._tuning import rotation_extra_options, rotation_options
 
 
 @click.command("rotation")

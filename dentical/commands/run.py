@@ -13,10 +13,9 @@ from dentical.commands._common import (
     json_option,
     make_table,
     output_option,
-    rotation_options,
     warn,
 )
-from dentical.commands._tuning import tuning_options
+from dentical.commands._tuning import rotation_extra_options, rotation_options, tuning_options
 from dentical.commands.files import logbook_option
 
 FAULTS = ("force-spike", "sensor-dropout", "robot-error")
@@ -49,6 +48,7 @@ FAULTS = ("force-spike", "sensor-dropout", "robot-error")
               help="Inject a fault at a seeded time in the middle of the run.")
 @tuning_options
 @rotation_options  # --threshold-mA, --debounce-ms, --reverse-deg (shared with replay)
+@rotation_extra_options  # --reverse-ms, --max-reversals, --window
 @click.option("--force-limit", type=float, default=None, metavar="N",
               help="Hard contact-force stop (N; default 5, soft limit 3).")
 @json_option
@@ -59,8 +59,8 @@ FAULTS = ("force-spike", "sensor-dropout", "robot-error")
                    "refused); the simulated file starts with the damage recorded for it.")
 @logbook_option
 def run(sim, mode, duration, seed, profile, rate, no_reverse, realtime, log_path, log_every,
-        inject, mass, damping, deadband, threshold_mA, debounce_ms, reverse_deg, force_limit,
-        as_json, output, file_id, logbook_path):
+        inject, mass, damping, deadband, threshold_mA, debounce_ms, reverse_deg, reverse_ms,
+        max_reversals, window_s, force_limit, as_json, output, file_id, logbook_path):
     """Drag the tool by hand or drill a canal, with every safety limit, on the simulated rig.
 
     Exit 0 when the run completes, 3 on a safety stop (force, sensor, robot, deadline,
@@ -87,6 +87,7 @@ def run(sim, mode, duration, seed, profile, rate, no_reverse, realtime, log_path
     cfg = run_config(mode=mode, duration=duration, rate=rate, seed=seed, profile=prof,
                      reverse=not no_reverse, mass=mass, damping=damping, deadband=deadband,
                      threshold_mA=threshold_mA, debounce_ms=debounce_ms, reverse_deg=reverse_deg,
+                     reverse_ms=reverse_ms, max_reversals=max_reversals, window_s=window_s,
                      force_limit=force_limit, log_every=log_every, realtime=realtime,
                      inject=inject)
     for note in cfg.notes:

@@ -841,39 +841,49 @@ def _printf(spec: str) -> str:
     raise ValueError(f"unsupported CSV number format {spec!r} (use e.g. '%.6f' or '%.9g')")
 
 
-def _csv_chunks(header: Sequence[str], rows: Iterable[Sequence[float]] | np.ndarray,
+def _csv_chunks(header: Sequence[str], rows: Iterable[Sequence] | np.ndarray,
                 fmt: str | Sequence[str], negative_zeros: bool) -> Iterator[str]:
-    if not isinstance(rows, np.ndarray) and not isinstance(rows, Sequence):
-        rows = list(rows)
-    a = np.asarray(rows, dtype=float)
-    if a.size == 0:
-        a = a.reshape(0, len(header))
-    if a.ndim != 2:
-        raise ValueError(f"CSV rows must be a 2-D array, got shape {a.shape}")
-    specs = [_printf(fmt)] * a.shape[1] if isinstance(fmt, str) else [_printf(f) for f in fmt]
-    if len(specs) != a.shape[1]:
-        raise ValueError(f"{len(specs)} formats for {a.shape[1]} columns")
+    specs = [fmt] * len(header) if isinstance(fmt, str) else list(fmt)
+    specs = [f if f == "%s" else _printf(f) for f in specs]
+    if len(specs) != len(header):
+        raise ValueError(f"{len(specs)} formats for {len(header)} columns")
+    text_cells = "%s" in specs
+    if text_cells:  # mixed rows: numbers and names (a state), kept as they are
+        rows = [tuple(r) for r in rows]
+        if any(len(r) != len(specs) for r in rows):
+            raise ValueError(f"CSV rows must have {len(specs)} cells each")
+    else:
+        if not isinstance(rows, np.ndarray) and not isinstance(rows, Sequence):
+            rows = list(rows)
+        rows = np.asarray(rows, dtype=float)
+        if rows.size == 0:
+            rows = rows.reshape(0, len(header))
+        if rows.ndim != 2 or rows.shape[1] != len(specs):
+            raise ValueError(f"CSV rows must be a 2-D array of {len(specs)} columns, "
+                             f"got shape {rows.shape}")
     yield ",".join(header) + "\n"
     line = ",".join(specs) + "\n"
-    step = max(1, 65536 // max(1, a.shape[1]))
-    for i in range(0, len(a), step):
-        block = a[i:i + step]
-        text = (line * len(block)) % tuple(block.ravel().tolist())
+    step = max(1, 65536 // max(1, len(specs)))
+    for i in range(0, len(rows), step):
+        block = rows[i:i + step]
+        flat = [v for r in block for v in r] if text_cells else block.ravel().tolist()
+        text = (line * len(block)) % tuple(flat)
         if not negative_zeros:
             text = _PADDED_NEGATIVE_ZERO_RE.sub(" ", _NEGATIVE_ZERO_RE.sub("", text))
         yield text
 
 
-def format_csv(header: Sequence[str], rows: Iterable[Sequence[float]] | np.ndarray,
+def format_csv(header: Sequence[str], rows: Iterable[Sequence] | np.ndarray,
                fmt: str | Sequence[str] = "%.9g", *, negative_zeros: bool = True) -> str:
-    """Numeric rows as CSV text with a header line.
+    """Rows of numbers (and, with ``"%s"`` formats, text cells) as CSV text with a header line.
 
     Parameters
     ----------
     header : sequence of str
         Column names, written as they are.
-    rows : array_like, shape (N, k)
-        The numbers.
+    rows : array_like, shape (N, k), or sequence of N rows of k cells
+        The numbers; rows may mix in text cells (names such as a state, without commas or
+        quotes) where ``fmt`` says ``"%s"``.
     fmt : str or sequence of str
         One printf-style format (``"%.6f"``; ``"{:.6f}"`` is also understood) for every
         column, or one per column.
@@ -882,37 +892,6 @@ def format_csv(header: Sequence[str], rows: Iterable[Sequence[float]] | np.ndarr
         ``-0.000``).
     """
     return "".join(_csv_chunks(header, rows, fmt, negative_zeros))
-
-
-def format_columns(header: Sequence[str], columns: Sequence[Sequence], formats: Sequence[str]
-                   ) -> str:
-    """Columns of numbers and of text as CSV text with a header line.
-
-    Parameters
-    ----------
-    header : sequence of str
-        Column names, written as they are.
-    columns : sequence of array_like, each of length N
-        One per header name: numbers, or (with ``"%s"``) text cells, written as they are
-        (names such as a state, without commas or quotes).
-    formats : sequence of str
-        One printf conversion per column: ``"%.6f"`` for numbers, ``"%s"`` for text.
-    """
-    if not len(header) == len(columns) == len(formats):
-        raise ValueError(f"{len(header)} names, {len(columns)} columns, {len(formats)} formats")
-    lengths = {len(c) for c in columns}
-    if len(lengths) > 1:
-        raise ValueError(f"columns of different lengths {sorted(lengths)}")
-    specs = [f if f == "%s" else _printf(f) for f in formats]
-    cells = [list(c) if f == "%s" else np.asarray(c, dtype=float).tolist()
-             for c, f in zip(columns, specs)]
-    line = ",".join(specs) + "\n"
-    out = [",".join(header) + "\n"]
-    n, step = (lengths.pop() if lengths else 0), max(1, 65536 // max(1, len(cells)))
-    for i in range(0, n, step):
-        block = [v for row in zip(*(c[i:i + step] for c in cells)) for v in row]
-        out.append((line * (len(block) // len(cells))) % tuple(block))
-    return "".join(out)
 
 
 def write_csv(

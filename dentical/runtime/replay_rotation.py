@@ -37,7 +37,7 @@ import numpy as np
 
 from dentical.control.rotation import STATES, RotationParams, median3, replay_trace
 from dentical.errors import InputError
-from dentical.io.csvio import format_columns, read_table
+from dentical.io.csvio import format_csv, read_table
 
 __all__ = ["Excursion", "RotationReplay", "Trace", "read_trace", "replay_rotation"]
 
@@ -162,11 +162,10 @@ class RotationReplay:
     def states_csv(self) -> str:
         """The ``-o STATES.csv`` text: one row per sample (``t_s``, mA, state, flags)."""
         tr = self.trace
-        return format_columns(
-            ["t_s", "current_mA", "median_mA", "rotation", "reversal", "spike"],
-            [tr.t, tr.current * 1e3, self.median * 1e3, self.state_names.tolist(),
-             self.reversal, self.spike],
-            ["%.6f", "%.1f", "%.1f", "%s", "%d", "%d"])
+        rows = zip(tr.t.tolist(), (tr.current * 1e3).tolist(), (self.median * 1e3).tolist(),
+                   self.state_names.tolist(), self.reversal.tolist(), self.spike.tolist())
+        return format_csv(["t_s", "current_mA", "median_mA", "rotation", "reversal", "spike"],
+                          rows, ["%.6f", "%.1f", "%.1f", "%s", "%d", "%d"])
 
 
 def read_trace(source: str | Path, rate_hz: float | None = None,

@@ -13,18 +13,10 @@ import time
 import pytest
 
 from dentical.io.logbook import Logbook, RunUsage
+from dentical.runtime.sample_drag import SAMPLE_PROFILE
 
-PROFILE = """\
-[axis]
-settrf = [79.9, 0.1, 77.9, 3.0, -4.0, 0.0]
-
-[gravity]
-mass_kg = 0.1716
-com_mm = [2.006, -2.398, 45.673]
-force_bias_N = [0.0463, -0.0259, 0.0592]
-torque_bias_Nm = [0.00192, -0.00126, 0.00028]
-sensor_mount = [0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
-"""
+#: the sample handpiece's profile: [axis] and [gravity] as the sample calibration data give them
+PROFILE = SAMPLE_PROFILE
 
 FILE_KEYS = {"id", "created", "retired", "retired_at", "retire_reason", "uses", "interrupted",
              "revolutions", "reversals", "peak_torque_Ncm", "damage", "last_used", "status",

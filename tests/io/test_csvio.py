@@ -539,7 +539,18 @@ def test_format_csv_matches_str_format_per_cell(rng):
     assert format_csv(("x", "y", "z"), (list(r) for r in a)) == expected  # any iterable
 
 
-@pytest.mark.parametrize("fmt", ["{}", "{:.3}", "%s", "{:,.2f}", "%.3q", "{:-.3f}"])
+def test_format_csv_writes_text_cells_where_asked(tmp_path):
+    rows = [(0.001, 41.96, "CUT"), (0.002, 452.0, "REVERSE")]
+    text = format_csv(("t_s", "current_mA", "rotation"), rows, ["%.3f", "%.1f", "%s"])
+    assert text == "t_s,current_mA,rotation\n0.001,42.0,CUT\n0.002,452.0,REVERSE\n"
+    (tmp_path / "s.csv").write_text(text)
+    t = read_table(tmp_path / "s.csv", text=("rotation",))
+    assert list(t.extra["rotation"]) == ["CUT", "REVERSE"]
+    with pytest.raises(ValueError, match="3 cells"):
+        format_csv(("a", "b", "c"), [(1.0, "x")], ["%.1f", "%s", "%s"])
+
+
+@pytest.mark.parametrize("fmt", ["{}", "{:.3}", "{:,.2f}", "%.3q", "{:-.3f}"])
 def test_unsupported_formats_are_refused(fmt):
     with pytest.raises(ValueError, match="unsupported CSV number format"):
         format_csv(("a",), [[1.0]], fmt)
