@@ -74,3 +74,27 @@ dentical run --sim --mode drill --profile out/dentibot.toml --log out/drill.csv 
 step "Inject a sensor dropout: a safe stop, its reason, exit code 3"
 dentical run --sim --mode drill --profile out/dentibot.toml --duration 20 --inject sensor-dropout --json \
   | python3 -c 'import json,sys; d=json.load(sys.stdin); print("stop:", d["stop_reason"], "-", d["detail"])' || true
+
+# --- plots, replay, logbook, experiments ---
+step "Plot the drilling log: forces, depth, current with reversals, states"
+dentical plot out/drill.csv -o out/drill.png
+step "Replay a recorded motor-current trace through the rotation guard (7 jams, 8 artefacts, a burst that retracts)"
+dentical replay rotation data/sample_traces/rotation_trace.csv --plot out/replay_rotation.png -o out/rotation_states.csv
+step "The same session recorded at 100 Hz: the same reversals"
+dentical replay rotation data/sample_traces/rotation_trace_100hz.csv --json \
+  | python3 -c 'import json,sys; d=json.load(sys.stdin); print(d["n_reversals"], "reversals at", [e["t_s"] for e in d["reversals"]], "s;", d["spikes_ignored"], "spikes ignored;", d["retracts"], "retract")'
+step "Replay a recorded drag log through the live drag controller, then tune it offline"
+dentical replay admittance data/sample_drag/drag_log.csv --profile data/sample_drag/dentibot.toml
+dentical replay admittance data/sample_drag/drag_log.csv --profile data/sample_drag/dentibot.toml \
+  --damping 30 --mass 1.5 -o out/drag_replay.csv --json \
+  | python3 -c 'import json,sys; d=json.load(sys.stdin); print("lighter admittance: max speed %.1f mm/s, clamped on %d of %d rows" % (d["max_speed_mm_s"], d["clamped_rows"], d["n_rows"]))'
+step "A file logbook: two drills with file DEMO-1, then its history"
+export DENTICAL_LOGBOOK="$PWD/out/logbook.sqlite"   # keep the demo out of the user's own logbook
+rm -f "$DENTICAL_LOGBOOK"
+dentical run --sim --mode drill --profile out/dentibot.toml --file-id DEMO-1 --seed 0 --rate 500 > /dev/null
+dentical run --sim --mode drill --profile out/dentibot.toml --file-id DEMO-1 --seed 1 --rate 500 > /dev/null
+dentical files
+step "Chapter 6 in simulation: auto-reverse against the bare motor on the same canals"
+dentical experiment repetitive --trials 4 --profile out/dentibot.toml --plot out/repetitive.png
+step "Chapter 6: drag tracking over a small grid of M and B"
+dentical experiment admittance --mass 2,5 --damping 50,100 --trials 1 --duration 5 --plot out/admittance.png
