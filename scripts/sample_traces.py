@@ -1,4 +1,4 @@
-"""Regenerate data/sample_traces/ (both traces and truth.json) byte for byte: python scripts/sample_traces.py"""
+"""Regenerate data/sample_traces/ (both traces, truth.json) byte for byte: python scripts/sample_traces.py"""
 
 from pathlib import Path
 
