@@ -154,6 +154,7 @@ class SimRig:
         T = self._kin.fk(np.asarray(sc.q0), "tool").copy()
         self._p_tip = T[:3, 3].tolist()
         self._R_tool = T[:3, :3]
+        self._T_flat = T.ravel().tolist()
         self._v_tip = (0.0, 0.0, 0.0)
         self.tip0 = T[:3, 3].copy()
         self.axis0 = T[:3, 2].copy()
@@ -211,7 +212,8 @@ class SimRig:
         p_prev = self._p_tip
         T = self._kin.fk(self._arm.q, "tool")
         self._R_tool = T[:3, :3]
-        p = T[:3, 3].tolist()
+        self._T_flat = Tf = T.ravel().tolist()
+        p = [Tf[3], Tf[7], Tf[11]]
         self._p_tip = p
         self._v_tip = ((p[0] - p_prev[0]) / dt, (p[1] - p_prev[1]) / dt, (p[2] - p_prev[2]) / dt)
         self._measure(dt)
@@ -240,8 +242,8 @@ class SimRig:
 
     def _measure(self, dt: float = 0.0) -> None:
         """Contact forces at the current pose, the sensor's sample, the spindle's load."""
-        p, R = self._p_tip, self._R_tool
-        Rf = R.ravel().tolist()  # row-major: the plants take plain floats
+        p, R, Tf = self._p_tip, self._R_tool, self._T_flat
+        Rf = Tf[0:3] + Tf[4:7] + Tf[8:11]  # row-major: the plants take plain floats
         if self.hand is not None:
             f_base, m_base = self.hand.wrench_base(self.t, p, self._v_tip, Rf)
             self.truth["target"] = self.hand.last_target

@@ -344,8 +344,14 @@ def _lapack():
     except (ImportError, AttributeError):  # pragma: no cover - another numpy
         solve1 = np.linalg.solve
 
+    try:
+        svd = U.svd  # the singular values alone, without numpy.linalg.svd's ≈ 4 µs of Python
+    except (NameError, AttributeError):  # pragma: no cover - another numpy
+        def svd(a):
+            return np.linalg.svd(a, compute_uv=False)
+
     def gesdd(a, compute_uv=0):
-        return None, np.linalg.svd(a, compute_uv=False), None, 0
+        return None, svd(a), None, 0
 
     # no errstate here: it costs more than the solve. Both systems are regular by construction
     # (J only undamped above σ₀; J·Jᵀ + λ²·I positive definite), so only a non-finite J can
@@ -377,7 +383,7 @@ class VelocityMapper:
     """
 
     __slots__ = ("params", "_prev", "_scale_rows", "_inv_len", "_gesdd", "_gesv", "_posv", "_amax",
-                 "_qmax", "_smin", "_age")
+                 "_qmax", "_smin", "_age", "_n")
 
     #: σ_min is taken from a fresh SVD every this many ticks, and at once when it is near σ₀:
     #: it changes slowly with q (a few ms to move noticeably at admittance speeds), and the
@@ -392,6 +398,7 @@ class VelocityMapper:
         self._inv_len = 1.0 / params.length
         self._scale_rows = np.array([[self._inv_len]] * 3 + [[1.0]] * 3)
         self._qmax = params.qdot_max
+        self._n = n
         self._amax = params.qddot_max
         self._smin = 0.0
         self._age = self.SVD_EVERY
@@ -469,18 +476,20 @@ class VelocityMapper:
         if not 0.0 < dt < math.inf:
             raise InputError(f"velocity: dt = {dt!r} s must be a positive, finite time step")
         p = self.params
-        n = p.n
+        n = self._n
         f_twist = f_box = f_vel = f_acc = f_lim = f_inv = False
         tw = tuple(twist_tool)
 
-        # 1. twist clamp: one scale for all axes keeps the direction
-        if p.twist_max is not None:
-            s = 1.0
-            for v, m in zip(tw, p.twist_max):
-                av = v if v >= 0.0 else -v
-                if av * s > m:
-                    s = m / av
-            if s < 1.0:
+        # 1. twist clamp: one scale for all axes keeps the direction. Each stage below finds
+        # the axis most over its limit with one comprehension (the common case: none is) and
+        # scales by that axis's limit / value
+        tmax = p.twist_max
+        if tmax is not None:
+            ratio = [(v if v >= 0.0 else -v) / m for v, m in zip(tw, tmax)]
+            worst = max(ratio)
+            if worst > 1.0:
+                k = ratio.index(worst)
+                s = tmax[k] / abs(tw[k])
                 tw = tuple([v * s for v in tw])
                 f_twist = True
 
@@ -527,25 +536,21 @@ class VelocityMapper:
 
         # 4. joint-velocity clamp, uniform
         qmax = self._qmax
-        s = 1.0
-        for v, m in zip(qd, qmax):
-            av = v if v >= 0.0 else -v
-            if av * s > m:
-                s = m / av
-        if s < 1.0:
+        ratio = [(v if v >= 0.0 else -v) / m for v, m in zip(qd, qmax)]
+        worst = max(ratio)
+        if worst > 1.0:
+            k = ratio.index(worst)
+            s = qmax[k] / abs(qd[k])
             qd = [v * s for v in qd]
             f_vel = True
 
         # 5. acceleration limit against the previous command, uniform on the change
-        prev = self._prev
-        s = 1.0
-        for v, v0, a in zip(qd, prev, self._amax):
-            d = v - v0
-            ad = d if d >= 0.0 else -d
-            lim = a * dt
-            if ad * s > lim:
-                s = lim / ad
-        if s < 1.0:
+        prev, amax = self._prev, self._amax
+        ratio = [(v - v0 if v >= v0 else v0 - v) / a for v, v0, a in zip(qd, prev, amax)]
+        worst = max(ratio)
+        if worst > dt:
+            k = ratio.index(worst)
+            s = amax[k] * dt / abs(qd[k] - prev[k])
             qd = [v0 + s * (v - v0) for v, v0 in zip(qd, prev)]
             f_acc = True
 
@@ -570,8 +575,9 @@ class VelocityMapper:
         # 7. workspace box on the final command, predicted with the Jacobian's linear rows
         # (skipped farther than TIP_SPEED_MAX·dt from every face: no command gets there)
         near = TIP_SPEED_MAX * dt
-        if box is not None and (min(pos[i] - box[0][i] for i in range(3)) < near
-                                or min(box[1][i] - pos[i] for i in range(3)) < near):
+        if box is not None and (px - box[0][0] < near or py - box[0][1] < near
+                                or pz - box[0][2] < near or box[1][0] - px < near
+                                or box[1][1] - py < near or box[1][2] - pz < near):
             Jl = J[:3].tolist()
             vt = [sum([a * b for a, b in zip(row, qd)]) for row in Jl]
             vb = [r00 * vt[0] + r01 * vt[1] + r02 * vt[2],

@@ -189,7 +189,7 @@ def run_loop(
                         if rotation is not None:
                             rotation.start()
                 else:
-                    w_tip = tuple(a - b for a, b in zip(w_tip, offset))
+                    w_tip = tuple([a - b for a, b in zip(w_tip, offset)])
                 age = t - sample.t
                 raw = sample.wrench
                 ok = sample.ok

@@ -242,6 +242,7 @@ class SimForceSensor:
         self._walking = p.walk_force > 0.0 or p.walk_torque > 0.0
         self._noisy = p.noise_force > 0.0 or p.noise_torque > 0.0
         self._quantum = (p.quantum_force,) * 3 + (p.quantum_torque,) * 3
+        self._quantised = p.quantum_force > 0.0 or p.quantum_torque > 0.0
         self._fs = tuple(float(x) for x in p.full_scale)
         self._walk = [0.0] * 6
         self._t_prev: float | None = None
@@ -324,22 +325,21 @@ class SimForceSensor:
         if t < self._dropout_until:
             return None
         g = self.gravity(R_BS)
-        b0, rate, w, q, fs = self._bias0, self._rate, self._walk, self._quantum, self._fs
+        b0, rate, w = self._bias0, self._rate, self._walk
         c = contact if contact is not None else (0.0,) * 6
-        s = self._sigma
-        spike_axis, spike = self._spike if self._spike is not None else (-1, 0.0)
-        self._spike = None
-        out = []
-        for k in range(6):
-            v = g[k] + c[k] + b0[k] + rate[k] * t + w[k]
-            if n is not None:
-                v += s[k] * n[k]
-            if k == spike_axis:
-                v += spike
-            if q[k] > 0.0:
-                v = round(v / q[k]) * q[k]
-            out.append(fs[k] if v > fs[k] else -fs[k] if v < -fs[k] else v)
-        return tuple(out)
+        if n is not None:
+            s = self._sigma
+            v = [g[k] + c[k] + b0[k] + rate[k] * t + w[k] + s[k] * n[k] for k in range(6)]
+        else:
+            v = [g[k] + c[k] + b0[k] + rate[k] * t + w[k] for k in range(6)]
+        if self._spike is not None:
+            axis, spike = self._spike
+            self._spike = None
+            v[axis] += spike
+        if self._quantised:
+            v = [round(x / dq) * dq if dq > 0.0 else x for x, dq in zip(v, self._quantum)]
+        fs = self._fs
+        return tuple([f if x > f else -f if x < -f else x for x, f in zip(v, fs)])
 
     def expected(self, t: float, R_BS, contact: Sequence[float] | None = None) -> np.ndarray:
         """The noise-free reading through the shared payload model (numpy), shape (6,).
