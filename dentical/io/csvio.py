@@ -168,21 +168,45 @@ class Table:
         """``"file: line L"`` for data row ``i`` (0-based), for messages."""
         return f"{self.source}: line {int(self.lines[i])}"
 
+    def categories(self, header: str) -> tuple[tuple[str, ...], np.ndarray]:
+        """A text column of :attr:`extra` as codes: a column of a few states, cheaply.
+
+        Parameters
+        ----------
+        header : str
+            A header of :attr:`extra` (``"rotation"``).
+
+        Returns
+        -------
+        values : tuple of str
+            The distinct (stripped) cells, sorted.
+        codes : ndarray of int, shape (N,)
+            Each row's index into ``values``: ``extra[header][i] == values[codes[i]]``.
+        """
+        if isinstance(self.extra, _LazyText):
+            return self.extra.categories(header)
+        return _categorize(self.extra[header])
+
 
 class _LazyText(Mapping):
     """Text columns, split out of the data lines the first time one is looked at.
 
     The fast path parses only numbers; a run log's unknown columns are rarely read as text,
-    so their text is not built unless asked for. Columns parsed already (``read_table``'s
-    ``text``) are given in ``ready`` and do not trigger the split.
+    so their text is not built unless asked for. Columns parsed already are given in ``ready``
+    (lists of str) or ``cells`` (fixed-width bytes that numpy's parser cut out, shape (N,))
+    and do not trigger the split; ``cells`` become codes (:meth:`categories`) and lists only
+    when asked for.
     """
 
     def __init__(self, names: Sequence[str], load: Callable[[], dict[str, list[str]]],
-                 ready: Mapping[str, list[str]] | None = None):
+                 ready: Mapping[str, list[str]] | None = None,
+                 cells: Mapping[str, np.ndarray] | None = None):
         self._names = tuple(names)
         self._load: Callable[[], dict[str, list[str]]] | None = load
         self._data: dict[str, list[str]] | None = None
         self._ready = dict(ready or {})
+        self._cells = dict(cells or {})
+        self._coded: dict[str, tuple[tuple[str, ...], np.ndarray]] = {}
 
     def _columns(self) -> dict[str, list[str]]:
         if self._data is None:
@@ -190,9 +214,24 @@ class _LazyText(Mapping):
             self._data, self._load = self._load(), None
         return self._data
 
+    def categories(self, key: str) -> tuple[tuple[str, ...], np.ndarray]:
+        """See :meth:`Table.categories`."""
+        if key not in self._coded:
+            if key in self._cells:
+                self._coded[key] = _coded_cells(self._cells.pop(key))
+            else:
+                return _categorize(self[key])
+        return self._coded[key]
+
     def __getitem__(self, key: str) -> list[str]:
-        if self._data is None and key in self._ready:
-            return self._ready[key]
+        if self._data is None:
+            if key in self._ready:
+                return self._ready[key]
+            if key in self._cells or key in self._coded:
+                values, codes = self.categories(key)
+                # one str object per distinct value, shared by the rows that hold it
+                self._ready[key] = np.array(values, dtype=object)[codes].tolist()
+                return self._ready[key]
         return self._columns()[key]
 
     def __iter__(self) -> Iterator[str]:
@@ -206,6 +245,31 @@ class _LazyText(Mapping):
 
     def __repr__(self) -> str:
         return repr(self._columns())
+
+
+def _categorize(cells: Sequence[str]) -> tuple[tuple[str, ...], np.ndarray]:
+    """A text column as its distinct values (sorted) and each row's index into them."""
+    values = tuple(sorted(set(cells)))
+    index = {v: i for i, v in enumerate(values)}
+    return values, np.fromiter((index[c] for c in cells), np.intp, len(cells))
+
+
+def _coded_cells(cells: np.ndarray) -> tuple[tuple[str, ...], np.ndarray]:
+    """:func:`_categorize` of a column of ASCII bytes as numpy's parser cut it, shape (N,).
+
+    A state column holds a handful of words in long runs: the rows where the cell changes are
+    found by comparing whole cells as 64-bit words, and only the runs' cells are decoded.
+    """
+    n, width = len(cells), cells.dtype.itemsize
+    words = np.ascontiguousarray(cells).view(np.uint64).reshape(n, width // 8)
+    changes = np.ones(n, bool)
+    np.any(words[1:] != words[:-1], axis=1, out=changes[1:])
+    starts = np.flatnonzero(changes)
+    raw, run_code = np.unique(cells[starts], return_inverse=True)
+    texts = [b.decode("ascii").strip() for b in raw.tolist()]  # stripped, as every text cell
+    values = tuple(sorted(set(texts)))
+    code_of_raw = np.array([values.index(t) for t in texts], dtype=np.intp)
+    return values, np.repeat(code_of_raw[run_code], np.diff(np.append(starts, n)))
 
 
 def parse_header(name: str) -> tuple[str | None, str | None]:
@@ -550,17 +614,16 @@ def _read_fast(src: _Source, layout: _Layout, header_lineno: int, body_at: int,
     else:
         parse_from = data[body_at:end]
 
-    a = _numbers(parse_from, layout, header_lineno)
+    kinds = _kinds(data, body_at, end, layout, numbers)
+    got = _parse(parse_from, layout, header_lineno, kinds, numbers)
     if isinstance(parse_from, str) and _stamp_of(parse_from) != src.stamp:
         # the file changed while numpy read it again (a log still being written): what was
         # read first is the file
-        a = _numbers(data[body_at:end], layout, header_lineno)
-    if a is None:
+        got = _parse(data[body_at:end], layout, header_lineno, kinds, numbers)
+    if got is None:
         return None
-    every = a if a.shape[1] == ncols else None
-    if a.shape[1] > len(numeric):  # every column was a number: keep the known ones
-        a = a[:, numeric]
-    elif len(numeric) < ncols:  # the known columns alone: check every line's field count
+    a, every = got.known, got.every
+    if not got.fields_checked:  # the known columns alone: check every line's field count
         lt = lt or _LineTable(data, body_at, end)
         if not lt.fields_are(layout.delimiter, ncols):
             return None
@@ -598,16 +661,18 @@ def _read_fast(src: _Source, layout: _Layout, header_lineno: int, body_at: int,
             raise InputError(msg)
 
     body = parse_from if isinstance(parse_from, bytes) else data[body_at:end]
-    named = _named_fast(body, layout, n, every, numbers, text)
+    named = _named_fast(body, layout, n, every, () if got.numbers is not None else numbers,
+                        [h for h in text if h not in got.cells])
     if named is None:
         return None  # a named column numpy cannot vouch for: the reference path names the cell
     nums, ready = named
+    nums = {h: (got.numbers or nums)[h] for h in numbers}
 
     extra_names = layout.extra_names
     extra: Mapping[str, list[str]] = {}
     if extra_names:
         extra = _LazyText(extra_names, lambda: _text_columns(data[body_at:end], layout, n),
-                          ready)
+                          ready, got.cells)
     return Table(source=src.name, columns={c: si[j] for j, c in enumerate(canon)},
                  lines=lines, units=dict(layout.units), extra=extra, numbers=nums)
 
@@ -650,7 +715,106 @@ def _named_fast(body: bytes, layout: _Layout, n: int, every: np.ndarray | None,
     return nums, ready
 
 
-def _numbers(source: bytes | str, layout: _Layout, skip: int) -> np.ndarray | None:
+@dataclass
+class _Parsed:
+    """What one pass of numpy's parser over the data lines gave."""
+
+    known: np.ndarray  # (N, k) the known columns, in file order
+    fields_checked: bool  # numpy saw every line with the header's number of fields
+    every: np.ndarray | None = None  # (N, ncols) every column, when all are numbers
+    numbers: dict[str, np.ndarray] | None = None  # read_table's ``numbers``, when parsed too
+    cells: dict[str, np.ndarray] = field(default_factory=dict)  # text columns, (N,) bytes
+
+
+#: bytes kept of a text cell numpy cuts out (a multiple of 8: cells compare as 64-bit words);
+#: a longer cell sends the file to the other parse
+_CELL_BYTES = 32
+
+
+def _kinds(data: bytes, body_at: int, end: int, layout: _Layout,
+           numbers: Sequence[str]) -> list[str] | None:
+    """Each column as numpy should parse it, ``"f"`` (a number) or ``"S"`` (text); None when
+    no column is text (every column is parsed as a number then) or the first data line does
+    not fit the header.
+
+    The known and ``numbers`` columns are numbers; another column is text if its cell in the
+    first data line is not a number (a later row that disagrees sends the file to the other
+    parse: a guess costs time, never a value).
+    """
+    pos = body_at
+    while True:  # the first data line (the fast path's comments start a line)
+        stop = data.find(b"\n", pos, end)
+        line = data[pos:end if stop < 0 else stop]
+        if line.strip() and not line.startswith(b"#"):
+            break
+        if stop < 0:
+            return None
+        pos = stop + 1
+    cells = line.decode("ascii").split(layout.delimiter)
+    if len(cells) != len(layout.header):
+        return None
+    kinds = []
+    for h, canon, cell in zip(layout.header, layout.canon_of, cells):
+        kind = "f"
+        if canon is None and h not in numbers:
+            try:
+                float(cell)
+            except ValueError:
+                kind = "S"
+        kinds.append(kind)
+    return kinds if "S" in kinds else None
+
+
+def _parse(source: bytes | str, layout: _Layout, skip: int, kinds: list[str] | None,
+           numbers: Sequence[str]) -> _Parsed | None:
+    """The data lines through numpy's parser, in one pass when ``kinds`` says which columns
+    are text; None if that pass and the number-only one both fail."""
+    if kinds is not None:
+        got = _records(source, layout, skip, kinds, numbers)
+        if got is not None:
+            return got
+    return _numbers(source, layout, skip)
+
+
+def _records(source: bytes | str, layout: _Layout, skip: int, kinds: list[str],
+             numbers: Sequence[str]) -> _Parsed | None:
+    """Every column in one pass, as records: the known columns' numbers first, then
+    ``numbers``, the other numbers and the text cells (:data:`_CELL_BYTES` each).
+
+    numpy checks each line's number of fields. None if a cell does not parse as its kind or
+    a text cell may have been cut short.
+    """
+    header, numeric = layout.header, layout.numeric
+    named = [header.index(h) for h in numbers]
+    floats = [*numeric, *named, *(i for i, k in enumerate(kinds)
+                                  if k == "f" and i not in numeric and i not in named)]
+    texts = [i for i, k in enumerate(kinds) if k == "S"]
+    offset = {i: 8 * j for j, i in enumerate(floats)}
+    offset.update({i: 8 * len(floats) + _CELL_BYTES * j for j, i in enumerate(texts)})
+    width = 8 * len(floats) + _CELL_BYTES * len(texts)
+    dtype = np.dtype({"names": [f"c{i}" for i in range(len(header))],
+                      "formats": ["f8" if k == "f" else f"S{_CELL_BYTES}" for k in kinds],
+                      "offsets": [offset[i] for i in range(len(header))], "itemsize": width})
+    rec = _loadtxt(source, layout.delimiter, skip, None, dtype)
+    if rec is None:
+        return None
+    rec = rec.reshape(-1)  # ndmin=2 keeps a structured array 1-D; a lone row comes as (1,)
+    n = len(rec)
+    values = rec.view(np.float64).reshape(n, width // 8)
+    raw = rec.view(np.uint8).reshape(n, width)
+    cells = {}
+    for i in texts:
+        if raw[:, offset[i] + _CELL_BYTES - 1].any():
+            return None  # a cell as long as the field: cut short, perhaps
+        if header.count(header[i]) == 1 and header[i]:  # repeated names share one list
+            cells[header[i]] = rec[f"c{i}"].copy()
+    k = len(numeric)
+    return _Parsed(known=values[:, :k], fields_checked=True,
+                   numbers={h: values[:, k + j].copy() for j, h in enumerate(numbers)},
+                   cells=cells)
+
+
+def _numbers(source: bytes | str, layout: _Layout, skip: int) -> _Parsed | None:
     """Every column if all are numbers, else the known columns alone; None if neither parses.
 
     In the second case the caller checks the lines' field counts, which numpy does not.
@@ -658,21 +822,23 @@ def _numbers(source: bytes | str, layout: _Layout, skip: int) -> np.ndarray | No
     ncols, numeric = len(layout.header), layout.numeric
     a = _loadtxt(source, layout.delimiter, skip, None)
     if a is not None and a.shape[1] == ncols:
-        return a
+        return _Parsed(known=a[:, numeric] if len(numeric) < ncols else a, fields_checked=True,
+                       every=a)
     if len(numeric) == ncols:
         return None
-    return _loadtxt(source, layout.delimiter, skip, numeric)
+    a = _loadtxt(source, layout.delimiter, skip, numeric)
+    return None if a is None else _Parsed(known=a, fields_checked=False)
 
 
-def _loadtxt(source: bytes | str, delimiter: str, skip: int,
-             usecols: list[int] | None) -> np.ndarray | None:
+def _loadtxt(source: bytes | str, delimiter: str, skip: int, usecols: list[int] | None,
+             dtype: np.dtype | type = float) -> np.ndarray | None:
     """numpy's C parser on the data lines (a named file is read past its header)."""
     named = isinstance(source, str)
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")  # "input contained no data"
             return np.loadtxt(
-                source if named else io.BytesIO(source), dtype=float, delimiter=delimiter,
+                source if named else io.BytesIO(source), dtype=dtype, delimiter=delimiter,
                 comments=None, quotechar=None, usecols=usecols, ndmin=2,
                 skiprows=skip if named else 0, encoding="utf-8",  # a BOM is in a skipped line
             )
