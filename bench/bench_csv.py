@@ -1,8 +1,9 @@
 """CSV speed: reading big recordings and run logs, writing, and batch FK as a whole command.
 
-Floors: a bare ``numpy.loadtxt`` of the same file for reading, ``numpy.savetxt`` of the same
-array for writing, and for ``dentical fk --joints-file`` a bare Python process that imports
-numpy, ``loadtxt``-s the same joints file and ``savetxt``-s an array of the output's shape.
+Floors: a bare ``numpy.loadtxt`` of the same file for reading (of its numeric columns, for a
+``dentical run`` log with its three state columns), ``numpy.savetxt`` of the same array for
+writing, and for ``dentical fk --joints-file`` a bare Python process that imports numpy,
+``loadtxt``-s the same joints file and ``savetxt``-s an array of the output's shape.
 """
 
 from __future__ import annotations
@@ -19,10 +20,37 @@ POSE = ["x", "y", "z", "alpha", "beta", "gamma"]
 WRENCH = ["fx", "fy", "fz", "tx", "ty", "tz"]
 #: a 1 kHz run log: time, joints, pose, wrench and 21 columns dentical does not know
 LOG_HEADER = ["t", *JOINTS, *POSE, *WRENCH, *(f"aux{i}" for i in range(21))]
+#: rows of the long run log: ten minutes at 1 kHz
+RUN_LOG_ROWS = 600_000
 
 
 def _loadtxt(path: Path):
     return lambda: np.loadtxt(path, delimiter=",", skiprows=1)
+
+
+def _run_log(path: Path, rows: int) -> list[str]:
+    """A ``dentical run --log`` of ``rows`` rows: a simulated 10 s drilling run at 1 kHz, its
+    rows repeated with time going on. Returns the header."""
+    from dentical.io.profile import AxisSection, Profile
+    from dentical.runtime.config import run_config
+    from dentical.runtime.session import simulate
+
+    axis = AxisSection(settrf=np.array([0.0799, 0.0001, 0.0779, *np.radians([3, -4, 0])]))
+    cfg = run_config(mode="drill", duration=10.0, rate=1000.0, seed=0,
+                     profile=Profile(path="bench", axis=axis))
+    short = path.with_suffix(".short.csv")
+    simulate(cfg, log_path=str(short))
+    header, *body = short.read_text().splitlines()
+    short.unlink()
+    t = [float(line.split(",", 1)[0]) for line in body]
+    rest = [line.split(",", 1)[1] for line in body]
+    period = 2 * t[-1] - t[-2]  # the next tick after the last
+    with path.open("w") as fh:
+        fh.write(header + "\n")
+        for i in range(rows):
+            k, j = divmod(i, len(body))
+            fh.write(f"{t[j] + k * period:.4f},{rest[j]}\n")
+    return header.split(",")
 
 
 def run() -> list[dict]:
@@ -49,6 +77,21 @@ def run() -> list[dict]:
         rows.append(row("csv read run log 60 000 × 40 (21 unknown columns)",
                         *median_pair(lambda: read_table(log), _loadtxt(log), repeat=5),
                         1.5, 1e3, "ms", loadtxt))
+
+        from dentical.plots.run_log import TIP_WRENCH
+
+        run_log = d / "run_log_10min.csv"
+        header = _run_log(run_log, RUN_LOG_ROWS)
+        state = ("rotation", "phase", "safety")
+        numeric = [i for i, h in enumerate(header) if h not in state]
+        rows.append(row(f"csv read a {RUN_LOG_ROWS:,}-row run log ({len(header)} columns, "
+                        "3 text; dentical plot's read_table)".replace(",", " ", 1),
+                        *median_pair(lambda: read_table(run_log, numbers=(*TIP_WRENCH, "depth_mm"),
+                                                        text=state),
+                                     lambda: np.loadtxt(run_log, delimiter=",", skiprows=1,
+                                                        usecols=numeric), repeat=5),
+                        1.5, 1.0, "s", "numpy.loadtxt of the file's numeric columns"))
+        run_log.unlink()
 
         q = np.degrees(robot.random_configurations(100_000, rng))
         out = d / "written.csv"

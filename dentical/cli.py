@@ -46,6 +46,9 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "files": ("dentical.commands.files:files", "The file logbook: each NiTi file's uses and fatigue."),
     "synth": ("dentical.commands.synth:synth", "Generate reproducible synthetic sample data."),
     "profile": ("dentical.commands.profile:profile", "Show the calibration profile (TOML)."),
+    "robot": ("dentical.commands.robot:robot", "The Meca500 arm: check its connection, state and FK."),
+    "ft": ("dentical.commands.ft:ft", "The Net F/T force/torque sensor: mean, noise, rate."),
+    "spindle": ("dentical.commands.spindle:spindle", "The CiA 402 spindle drive over CANopen: check it."),
 }
 
 

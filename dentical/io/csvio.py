@@ -14,12 +14,14 @@ blank lines and lines starting with ``#`` are skipped; the delimiter is a comma,
 or tab when the header has no comma.
 
 There are two paths to one result. The fast path hands the data lines to numpy's C parser
-(:func:`numpy.loadtxt`) in one call and checks every value with array operations. The reference
-path reads line by line with :mod:`csv` and :func:`float`. The fast path only answers when it
-can vouch for the file (plain ASCII data lines without quotes or control characters, every cell
-a number numpy parses, every line with the header's number of fields); otherwise, and to name
-the file, line and column of a bad cell, the reference path runs. Both give the same values,
-line numbers and messages.
+(:func:`numpy.loadtxt`) in one call and checks every value with array operations; a file with
+text columns (a run log's ``rotation``, ``phase``, ``safety``) goes through it in one pass too,
+as records whose text cells become a few distinct values and a code per row
+(:meth:`Table.categories`). The reference path reads line by line with :mod:`csv` and
+:func:`float`. The fast path only answers when it can vouch for the file (plain ASCII data lines
+without quotes or control characters, every number a number numpy parses, every line with the
+header's number of fields); otherwise, and to name the file, line and column of a bad cell, the
+reference path runs. Both give the same values, line numbers and messages.
 
 Plausibility bounds
 -------------------
@@ -193,20 +195,18 @@ class _LazyText(Mapping):
 
     The fast path parses only numbers; a run log's unknown columns are rarely read as text,
     so their text is not built unless asked for. Columns parsed already are given in ``ready``
-    (lists of str) or ``cells`` (fixed-width bytes that numpy's parser cut out, shape (N,))
-    and do not trigger the split; ``cells`` become codes (:meth:`categories`) and lists only
-    when asked for.
+    (lists of str) or ``coded`` (:meth:`Table.categories`, turned into lists when asked for)
+    and do not trigger the split.
     """
 
     def __init__(self, names: Sequence[str], load: Callable[[], dict[str, list[str]]],
                  ready: Mapping[str, list[str]] | None = None,
-                 cells: Mapping[str, np.ndarray] | None = None):
+                 coded: Mapping[str, tuple[tuple[str, ...], np.ndarray]] | None = None):
         self._names = tuple(names)
         self._load: Callable[[], dict[str, list[str]]] | None = load
         self._data: dict[str, list[str]] | None = None
         self._ready = dict(ready or {})
-        self._cells = dict(cells or {})
-        self._coded: dict[str, tuple[tuple[str, ...], np.ndarray]] = {}
+        self._coded = dict(coded or {})
 
     def _columns(self) -> dict[str, list[str]]:
         if self._data is None:
@@ -216,19 +216,16 @@ class _LazyText(Mapping):
 
     def categories(self, key: str) -> tuple[tuple[str, ...], np.ndarray]:
         """See :meth:`Table.categories`."""
-        if key not in self._coded:
-            if key in self._cells:
-                self._coded[key] = _coded_cells(self._cells.pop(key))
-            else:
-                return _categorize(self[key])
-        return self._coded[key]
+        if key in self._coded:
+            return self._coded[key]
+        return _categorize(self[key])
 
     def __getitem__(self, key: str) -> list[str]:
         if self._data is None:
             if key in self._ready:
                 return self._ready[key]
-            if key in self._cells or key in self._coded:
-                values, codes = self.categories(key)
+            if key in self._coded:
+                values, codes = self._coded[key]
                 # one str object per distinct value, shared by the rows that hold it
                 self._ready[key] = np.array(values, dtype=object)[codes].tolist()
                 return self._ready[key]
@@ -254,16 +251,19 @@ def _categorize(cells: Sequence[str]) -> tuple[tuple[str, ...], np.ndarray]:
     return values, np.fromiter((index[c] for c in cells), np.intp, len(cells))
 
 
-def _coded_cells(cells: np.ndarray) -> tuple[tuple[str, ...], np.ndarray]:
-    """:func:`_categorize` of a column of ASCII bytes as numpy's parser cut it, shape (N,).
+def _coded_cells(cells: np.ndarray, words: np.ndarray) -> tuple[tuple[str, ...], np.ndarray]:
+    """:func:`_categorize` of a column of ASCII bytes as numpy's parser cut it.
 
-    A state column holds a handful of words in long runs: the rows where the cell changes are
-    found by comparing whole cells as 64-bit words, and only the runs' cells are decoded.
+    ``cells`` (shape (N,)) and ``words`` (the same bytes as 64-bit words, shape (N, w)) may be
+    views into numpy's records. A state column holds a handful of words in long runs: the rows
+    where the cell changes are found by comparing whole words, and only the runs' cells are
+    decoded.
     """
-    n, width = len(cells), cells.dtype.itemsize
-    words = np.ascontiguousarray(cells).view(np.uint64).reshape(n, width // 8)
+    n = len(cells)
     changes = np.ones(n, bool)
-    np.any(words[1:] != words[:-1], axis=1, out=changes[1:])
+    np.not_equal(words[1:, 0], words[:-1, 0], out=changes[1:])
+    for j in range(1, words.shape[1]):  # word by word: faster than any(axis=1) on (N, w)
+        changes[1:] |= words[1:, j] != words[:-1, j]
     starts = np.flatnonzero(changes)
     raw, run_code = np.unique(cells[starts], return_inverse=True)
     texts = [b.decode("ascii").strip() for b in raw.tolist()]  # stripped, as every text cell
@@ -614,7 +614,7 @@ def _read_fast(src: _Source, layout: _Layout, header_lineno: int, body_at: int,
     else:
         parse_from = data[body_at:end]
 
-    kinds = _kinds(data, body_at, end, layout, numbers)
+    kinds = _kinds(data, body_at, end, layout, numbers, text)
     got = _parse(parse_from, layout, header_lineno, kinds, numbers)
     if isinstance(parse_from, str) and _stamp_of(parse_from) != src.stamp:
         # the file changed while numpy read it again (a log still being written): what was
@@ -647,8 +647,8 @@ def _read_fast(src: _Source, layout: _Layout, header_lineno: int, body_at: int,
     factors = np.array([layout.factor(c) for c in canon])
     bounds = np.array([PLAUSIBLE_MAX_SI[QUANTITY[c]] for c in canon])
     si = np.multiply(a.T, factors[:, None])  # (k, N), one contiguous row per column
-    # every |cell| far enough inside the tightest bound passes the exact test below (nan fails)
-    if not max(-a.min(), a.max()) <= float(np.min(bounds / factors)) * (1 - 1e-9):
+    # |cell| ≤ bound for every cell of a row iff its extremes are within (a nan fails both)
+    if not (np.all(si.min(axis=1) >= -bounds) and np.all(si.max(axis=1) <= bounds)):
         ok = np.abs(si) <= bounds[:, None]  # the reference's test, cell by cell
         if not ok.all():
             r = int(np.argmax(~ok.all(axis=0)))
@@ -660,19 +660,21 @@ def _read_fast(src: _Source, layout: _Layout, header_lineno: int, body_at: int,
                 return None
             raise InputError(msg)
 
-    body = parse_from if isinstance(parse_from, bytes) else data[body_at:end]
-    named = _named_fast(body, layout, n, every, () if got.numbers is not None else numbers,
-                        [h for h in text if h not in got.cells])
-    if named is None:
-        return None  # a named column numpy cannot vouch for: the reference path names the cell
-    nums, ready = named
-    nums = {h: (got.numbers or nums)[h] for h in numbers}
+    nums, ready = got.numbers or {}, {}
+    rest_numbers = () if got.numbers is not None else numbers
+    rest_text = [h for h in text if h not in got.coded]
+    if rest_numbers or rest_text:
+        body = parse_from if isinstance(parse_from, bytes) else data[body_at:end]
+        named = _named_fast(body, layout, n, every, rest_numbers, rest_text)
+        if named is None:
+            return None  # a named column numpy cannot vouch for: the reference path names it
+        nums, ready = {**nums, **named[0]}, named[1]
 
     extra_names = layout.extra_names
     extra: Mapping[str, list[str]] = {}
     if extra_names:
         extra = _LazyText(extra_names, lambda: _text_columns(data[body_at:end], layout, n),
-                          ready, got.cells)
+                          ready, got.coded)
     return Table(source=src.name, columns={c: si[j] for j, c in enumerate(canon)},
                  lines=lines, units=dict(layout.units), extra=extra, numbers=nums)
 
@@ -723,23 +725,25 @@ class _Parsed:
     fields_checked: bool  # numpy saw every line with the header's number of fields
     every: np.ndarray | None = None  # (N, ncols) every column, when all are numbers
     numbers: dict[str, np.ndarray] | None = None  # read_table's ``numbers``, when parsed too
-    cells: dict[str, np.ndarray] = field(default_factory=dict)  # text columns, (N,) bytes
+    #: text columns (unique headers) as :meth:`Table.categories`
+    coded: dict[str, tuple[tuple[str, ...], np.ndarray]] = field(default_factory=dict)
 
 
-#: bytes kept of a text cell numpy cuts out (a multiple of 8: cells compare as 64-bit words);
-#: a longer cell sends the file to the other parse
-_CELL_BYTES = 32
+#: bytes kept of a text cell numpy cuts out, tried in turn (multiples of 8: cells compare as
+#: 64-bit words): a state (``stop:workspace``) fits the first, narrow enough to cost little;
+#: a cell that fills the last sends the file to the number-only parse
+_CELL_BYTES = (16, 64)
 
 
-def _kinds(data: bytes, body_at: int, end: int, layout: _Layout,
-           numbers: Sequence[str]) -> list[str] | None:
-    """Each column as numpy should parse it, ``"f"`` (a number) or ``"S"`` (text); None when
-    no column is text (every column is parsed as a number then) or the first data line does
-    not fit the header.
+def _kinds(data: bytes, body_at: int, end: int, layout: _Layout, numbers: Sequence[str],
+           text: Sequence[str]) -> list[str] | None:
+    """How numpy should parse each column: ``"f"`` a number, ``"S"`` text to keep, ``"-"``
+    text to skip. None when no column is text to keep (every column is parsed as a number
+    then) or the first data line does not fit the header.
 
-    The known and ``numbers`` columns are numbers; another column is text if its cell in the
-    first data line is not a number (a later row that disagrees sends the file to the other
-    parse: a guess costs time, never a value).
+    The known and ``numbers`` columns are numbers. Another column (with a name of its own) is
+    kept if named in ``text`` or if its cell in the first data line is not a number (a state);
+    the others are only counted, their text split out of the lines if ever asked for.
     """
     pos = body_at
     while True:  # the first data line (the fast path's comments start a line)
@@ -751,15 +755,18 @@ def _kinds(data: bytes, body_at: int, end: int, layout: _Layout,
             return None
         pos = stop + 1
     cells = line.decode("ascii").split(layout.delimiter)
-    if len(cells) != len(layout.header):
+    header = layout.header
+    if len(cells) != len(header):
         return None
     kinds = []
-    for h, canon, cell in zip(layout.header, layout.canon_of, cells):
-        kind = "f"
-        if canon is None and h not in numbers:
+    for h, canon, cell in zip(header, layout.canon_of, cells):
+        kind = "f" if canon is not None or h in numbers else "-"
+        if kind == "-" and h and header.count(h) == 1:  # repeated names share one list
             try:
                 float(cell)
             except ValueError:
+                kind = "S"
+            if h in text:
                 kind = "S"
         kinds.append(kind)
     return kinds if "S" in kinds else None
@@ -770,30 +777,42 @@ def _parse(source: bytes | str, layout: _Layout, skip: int, kinds: list[str] | N
     """The data lines through numpy's parser, in one pass when ``kinds`` says which columns
     are text; None if that pass and the number-only one both fail."""
     if kinds is not None:
-        got = _records(source, layout, skip, kinds, numbers)
-        if got is not None:
-            return got
+        for cell_bytes in _CELL_BYTES:
+            try:
+                got = _records(source, layout, skip, kinds, numbers, cell_bytes)
+            except _CutShort:
+                continue
+            if got is not None:
+                return got
+            break
     return _numbers(source, layout, skip)
 
 
-def _records(source: bytes | str, layout: _Layout, skip: int, kinds: list[str],
-             numbers: Sequence[str]) -> _Parsed | None:
-    """Every column in one pass, as records: the known columns' numbers first, then
-    ``numbers``, the other numbers and the text cells (:data:`_CELL_BYTES` each).
+class _CutShort(Exception):
+    """A text cell as long as its field in numpy's records: perhaps cut short."""
 
-    numpy checks each line's number of fields. None if a cell does not parse as its kind or
-    a text cell may have been cut short.
+
+def _records(source: bytes | str, layout: _Layout, skip: int, kinds: list[str],
+             numbers: Sequence[str], cell_bytes: int) -> _Parsed | None:
+    """Every column in one pass, as records: the known columns' numbers first, then
+    ``numbers``, the kept text cells (``cell_bytes`` each) and one byte of each skipped cell.
+
+    numpy checks each line's number of fields. None if a cell does not parse as its kind;
+    :class:`_CutShort` if a kept text cell fills its field.
     """
     header, numeric = layout.header, layout.numeric
-    named = [header.index(h) for h in numbers]
-    floats = [*numeric, *named, *(i for i, k in enumerate(kinds)
-                                  if k == "f" and i not in numeric and i not in named)]
+    floats = [*numeric, *(header.index(h) for h in numbers)]
     texts = [i for i, k in enumerate(kinds) if k == "S"]
+    skipped = [i for i, k in enumerate(kinds) if k == "-"]
     offset = {i: 8 * j for j, i in enumerate(floats)}
-    offset.update({i: 8 * len(floats) + _CELL_BYTES * j for j, i in enumerate(texts)})
-    width = 8 * len(floats) + _CELL_BYTES * len(texts)
+    at = 8 * len(floats)
+    offset.update({i: at + cell_bytes * j for j, i in enumerate(texts)})
+    at += cell_bytes * len(texts)
+    offset.update({i: at + j for j, i in enumerate(skipped)})
+    width = -(-(at + len(skipped)) // 8) * 8  # whole 64-bit words: the views below
+    size = {"f": "f8", "S": f"S{cell_bytes}", "-": "S1"}
     dtype = np.dtype({"names": [f"c{i}" for i in range(len(header))],
-                      "formats": ["f8" if k == "f" else f"S{_CELL_BYTES}" for k in kinds],
+                      "formats": [size[k] for k in kinds],
                       "offsets": [offset[i] for i in range(len(header))], "itemsize": width})
     rec = _loadtxt(source, layout.delimiter, skip, None, dtype)
     if rec is None:
@@ -802,16 +821,17 @@ def _records(source: bytes | str, layout: _Layout, skip: int, kinds: list[str],
     n = len(rec)
     values = rec.view(np.float64).reshape(n, width // 8)
     raw = rec.view(np.uint8).reshape(n, width)
-    cells = {}
+    words = rec.view(np.uint64).reshape(n, width // 8)
+    coded = {}
     for i in texts:
-        if raw[:, offset[i] + _CELL_BYTES - 1].any():
-            return None  # a cell as long as the field: cut short, perhaps
-        if header.count(header[i]) == 1 and header[i]:  # repeated names share one list
-            cells[header[i]] = rec[f"c{i}"].copy()
+        if raw[:, offset[i] + cell_bytes - 1].any():
+            raise _CutShort
+        w = offset[i] // 8
+        coded[header[i]] = _coded_cells(rec[f"c{i}"], words[:, w:w + cell_bytes // 8])
     k = len(numeric)
     return _Parsed(known=values[:, :k], fields_checked=True,
                    numbers={h: values[:, k + j].copy() for j, h in enumerate(numbers)},
-                   cells=cells)
+                   coded=coded)
 
 
 def _numbers(source: bytes | str, layout: _Layout, skip: int) -> _Parsed | None:

@@ -171,16 +171,15 @@ def read_run_log(path: str | os.PathLike) -> RunLog:
     states = {}
     for col, known in (("rotation", ROTATION_VALUES), ("phase", PHASE_VALUES),
                        ("safety", None)):
-        values = np.asarray(table.extra[col], dtype=str)
-        kinds = np.unique(values)
-        wrong = [v for v in kinds.tolist()
+        kinds, codes = table.categories(col)  # a few states: checked once each
+        wrong = [v for v in kinds
                  if (v not in known if known is not None else not _SAFETY_RE.fullmatch(v))]
         if wrong:
-            i = int(np.argmax(values == wrong[0]))
+            i = int(np.argmax(codes == kinds.index(wrong[0])))
             expected = ", ".join(known) if known is not None else "ok or stop:REASON"
             raise InputError(f"{table.where(i)}, column {col}: unknown state {wrong[0]!r} "
                              f"(expected {expected})")
-        states[col] = values
+        states[col] = np.array(kinds, dtype=str)[codes]
     wrench = np.column_stack([table.numbers[h] for h in TIP_WRENCH])
     return RunLog(source=name, t=t, wrench=wrench, depth=depth, current=table.columns["current"],
                   lines=lines, **states)

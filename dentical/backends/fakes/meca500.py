@@ -1,0 +1,553 @@
+"""A fake Meca500 on loopback that the real ``mecademicpy`` client connects to (firmware 9).
+
+It speaks the text protocol of docs/devices.md#meca500-text-protocol on one TCP port: the
+``[3000]`` greeting, the connect-time queries mecademicpy makes on firmware 9 (serial, full
+firmware version, real-time monitoring settings, monitoring interval, ``SetCtrlPortMonitoring``),
+``SyncCmdQueue``/``[2097]``, ``[2007]`` status after every state change, activation, homing,
+``SetTrf``/``SetWrf``, ``SetVelTimeout``, ``SetMonitoringInterval``, ``SetRealTimeMonitoring``,
+``MoveJointsVel``, ``PauseMotion``/``ResumeMotion``/``ClearMotion``, ``ResetError``,
+``DeactivateRobot`` and the ``GetRt*`` queries. Firmware 9 sends the real-time data on the
+control port, so there is no monitoring port (10001) to fake: every monitoring interval the
+fake sends 2200 and 2201 (target joints and pose, always), the optional codes enabled by
+``SetRealTimeMonitoring`` (2210 joints, 2211 pose, 2212 joint velocities, 2202, 2228 WRF,
+2229 TRF) and the 2230 cycle end, each with a µs timestamp first.
+
+The arm is :class:`dentical.sim.arm.SimArm`: ``MoveJointsVel`` (deg/s) is integrated from the
+moment it arrives, through the lag and acceleration cap, until the velocity timeout stops it;
+the pose is dentical's FK of the joints under the TRF (and WRF) the fake holds. Only one control
+client is accepted; a second gets ``[3001]`` and is closed.
+
+Test hooks (safe from any thread): :meth:`FakeMeca500.inject_error` (a 3005 motion error),
+:meth:`FakeMeca500.drop` (close the link without a word), :attr:`FakeMeca500.move_times`
+(arrival time of every ``MoveJointsVel``, for the bench's cadence figures), :attr:`commands`.
+
+Usage::
+
+    with FakeMeca500() as fake:
+        arm = Meca500Arm.connect(fake.address, robot)
+
+or, to rehearse in another terminal, ``python -m dentical.backends.fakes.meca500 --port 10000``
+and ``dentical robot check --robot 127.0.0.1``.
+"""
+
+from __future__ import annotations
+
+import math
+import selectors
+import socket
+import threading
+import time
+from collections.abc import Sequence
+
+import numpy as np
+
+from dentical.io.units import DEG, pose_mecademic_from_si
+from dentical.kinematics.api import tool_transform_from_settrf
+from dentical.kinematics.forward import T_base_tool
+from dentical.kinematics.robot import SerialRobot, meca500_r3
+from dentical.kinematics.rotations import pose_from_transform
+from dentical.sim.arm import ArmParams, SimArm
+
+__all__ = ["FakeMeca500"]
+
+#: the monitoring interval a Meca500 starts with (s): 60 Hz
+DEFAULT_INTERVAL = 1.0 / 60.0
+#: real-time codes sent every cycle whatever SetRealTimeMonitoring says
+ALWAYS = (2200, 2201)
+#: optional real-time codes this fake can send
+OPTIONAL = (2202, 2210, 2211, 2212, 2228, 2229)
+
+
+class FakeMeca500:
+    """A Meca500 R3 on a loopback TCP port, run in a background thread.
+
+    Parameters
+    ----------
+    robot : SerialRobot, optional
+        Kinematics and limits of the simulated arm (default: the built-in Meca500 R3).
+    host : str
+        Address to listen on (default loopback).
+    port : int
+        0 picks a free port (see :attr:`port`).
+    firmware : str
+        ``major.minor.patch`` the greeting announces (9.x: real-time data on the control port).
+    serial : str
+        What ``GetRobotSerial`` answers.
+    q0_deg : sequence of 6 float, optional
+        Starting joints (deg); zeros if omitted.
+    trf, wrf : sequence of 6 float
+        Tool and world frames the robot holds at start (mm, deg, as ``SetTrf``/``SetWrf``).
+    activated, homed : bool
+        Start state (a robot another session left activated and homed).
+    home_time : float
+        How long ``Home`` takes (s) before ``[2002]`` and the homed status.
+    arm : ArmParams, optional
+        The simulated arm's lag, acceleration and velocity timeout.
+    greet : bool
+        False: accept connections but never answer (an unresponsive robot).
+    """
+
+    def __init__(self, robot: SerialRobot | None = None, *, host: str = "127.0.0.1", port: int = 0,
+                 firmware: str = "9.3.0", serial: str = "M500-0042",
+                 q0_deg: Sequence[float] | None = None,
+                 trf: Sequence[float] = (0.0,) * 6, wrf: Sequence[float] = (0.0,) * 6,
+                 activated: bool = False, homed: bool = False, home_time: float = 0.0,
+                 arm: ArmParams | None = None, greet: bool = True) -> None:
+        self.robot = robot if robot is not None else meca500_r3()
+        self._host, self._port_req = host, port
+        self.firmware = firmware
+        self.serial = serial
+        q0 = None if q0_deg is None else np.asarray(q0_deg, dtype=float) * DEG
+        self._arm = SimArm(self.robot, arm or ArmParams(), q0=q0)
+        self.trf = [float(v) for v in trf]
+        self.wrf = [float(v) for v in wrf]
+        self.activated, self.homed = bool(activated), bool(homed and activated)
+        self.paused = False
+        self._home_time = float(home_time)
+        self._greet = greet
+        self.interval = DEFAULT_INTERVAL
+        self.enabled_rt: set[int] = set()
+        #: perf_counter time of every MoveJointsVel received (s), oldest first
+        self.move_times: list[float] = []
+        #: every command received, as ``name(args)`` without the silent prefix
+        self.commands: list[str] = []
+        self._lock = threading.Lock()  # guards the state the hooks touch
+        self._pending_error: tuple[int, str] | None = None
+        self._drop = False
+        self._stop = threading.Event()
+        self._thread: threading.Thread | None = None
+        self._listener: socket.socket | None = None
+        self._client: socket.socket | None = None
+        self._streaming = False
+        self._homing_done_at: float | None = None
+        self._t0 = time.perf_counter()
+        self._t_arm = self._t0  # time up to which the arm is integrated
+        self._pose_cache: tuple | None = None
+        self._T_flange_tool = tool_transform_from_settrf(self.trf)
+        self._T_wrf_base = np.linalg.inv(tool_transform_from_settrf(self.wrf))
+
+    # --- life cycle --------------------------------------------------------------------------
+
+    def start(self) -> FakeMeca500:
+        """Listen and serve in a daemon thread; returns self."""
+        s = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
+        s.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+        s.bind((self._host, self._port_req))
+        s.listen(4)
+        s.setblocking(False)
+        self._listener = s
+        self._thread = threading.Thread(target=self._serve, name="fake-meca500", daemon=True)
+        self._thread.start()
+        return self
+
+    def close(self) -> None:
+        """Stop serving and close every socket."""
+        self._stop.set()
+        if self._thread is not None:
+            self._thread.join(timeout=2.0)
+            self._thread = None
+
+    def __enter__(self) -> FakeMeca500:
+        return self.start()
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    @property
+    def port(self) -> int:
+        """The TCP port it listens on."""
+        return self._listener.getsockname()[1]
+
+    @property
+    def address(self) -> str:
+        """``host:port``, as ``--robot`` takes it."""
+        return f"{self._host}:{self.port}"
+
+    # --- test hooks --------------------------------------------------------------------------
+
+    def inject_error(self, code: int = 3005, message: str = "Motion error.") -> None:
+        """Put the robot in error at its next cycle, as a motion error (``[3005]``) does."""
+        with self._lock:
+            self._pending_error = (int(code), str(message))
+
+    def drop(self) -> None:
+        """Close the control connection abruptly at the next cycle (a pulled cable, a crash)."""
+        with self._lock:
+            self._drop = True
+
+    @property
+    def joints_deg(self) -> np.ndarray:
+        """The simulated joints now (deg), shape (6,)."""
+        with self._lock:
+            return self._arm.q / DEG
+
+    @property
+    def joint_speeds_deg(self) -> np.ndarray:
+        """The simulated joint velocities now (deg/s), shape (6,)."""
+        with self._lock:
+            return self._arm.qdot / DEG
+
+    @property
+    def error(self) -> str | None:
+        """The robot's error message, or None."""
+        with self._lock:
+            return self._arm.error
+
+    # --- the server loop ---------------------------------------------------------------------
+
+    def _serve(self) -> None:
+        sel = selectors.DefaultSelector()
+        sel.register(self._listener, selectors.EVENT_READ, "listen")
+        buf = b""
+        next_tick = math.inf
+        try:
+            while not self._stop.is_set():
+                now = time.perf_counter()
+                timeout = 0.02 if next_tick == math.inf else max(0.0, min(0.02, next_tick - now))
+                for key, _ in sel.select(timeout):
+                    if key.data == "listen":
+                        conn, _ = self._listener.accept()
+                        if self._client is not None:
+                            self._refuse(conn)
+                            continue
+                        conn.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
+                        self._client, buf = conn, b""
+                        sel.register(conn, selectors.EVENT_READ, "client")
+                        self._streaming = False
+                        if self._greet:
+                            self._send((3000, f"Connected to Meca500 R3 v{self.firmware}"))
+                        next_tick = math.inf
+                    else:
+                        try:
+                            data = self._client.recv(65536)
+                        except OSError:
+                            data = b""
+                        if not data:
+                            self._hang_up(sel)
+                            next_tick = math.inf
+                            continue
+                        buf += data
+                        *cmds, buf = buf.split(b"\0")
+                        for raw in cmds:
+                            self._handle(raw.decode("ascii", "replace").strip())
+                        if self._streaming and next_tick == math.inf:
+                            next_tick = time.perf_counter() + self.interval
+                now = time.perf_counter()
+                with self._lock:
+                    self._advance(now)
+                    drop, self._drop = self._drop, False
+                    err, self._pending_error = self._pending_error, None
+                if err is not None:
+                    self._error(*err)  # with or without a client: the robot is in error
+                if self._client is None:
+                    continue
+                if drop:
+                    self._hang_up(sel, abrupt=True)
+                    next_tick = math.inf
+                    continue
+                if self._homing_done_at is not None and now >= self._homing_done_at:
+                    self._homing_done_at = None
+                    self.homed = True
+                    self._send((2002, "Homing done."), self._status())
+                if self._streaming and now >= next_tick:
+                    self._cycle(now)
+                    # keep the cadence; after a stall, start again from now
+                    next_tick = next_tick + self.interval if now - next_tick < self.interval \
+                        else now + self.interval
+        finally:
+            if self._client is not None:
+                self._hang_up(sel)
+            sel.close()
+            self._listener.close()
+
+    def _refuse(self, conn: socket.socket) -> None:
+        """A second control client: [3001], then close (docs/devices.md#connection-and-framing)."""
+        try:
+            conn.sendall(b"[3001][Another user is already connected, closing connection.]\0")
+        except OSError:
+            pass
+        conn.close()
+
+    def _hang_up(self, sel, abrupt: bool = False) -> None:
+        c, self._client = self._client, None
+        self._streaming = False
+        try:
+            sel.unregister(c)
+        except (KeyError, ValueError):
+            pass
+        if abrupt:
+            # RST instead of FIN: the client sees the link die, as with a crashed controller
+            c.setsockopt(socket.SOL_SOCKET, socket.SO_LINGER, b"\1\0\0\0\0\0\0\0")
+        c.close()
+
+    def _send(self, *messages: tuple[int, str]) -> None:
+        if self._client is None:
+            return
+        data = "".join(f"[{code}][{text}]\0" for code, text in messages).encode("ascii")
+        try:
+            self._client.sendall(data)
+        except OSError:
+            pass  # the reader sees the closed socket next
+
+    # --- the simulated robot -----------------------------------------------------------------
+
+    def _advance(self, now: float) -> None:
+        """Integrate the arm up to ``now`` (s, perf_counter); called with the lock held."""
+        dt = now - self._t_arm
+        if dt > 0.0:
+            self._arm.step(dt, self._t_arm - self._t0)
+            self._t_arm = now
+
+    def _ts(self, now: float | None = None) -> int:
+        """The robot's timestamp (µs since it started)."""
+        return int(((time.perf_counter() if now is None else now) - self._t0) * 1e6)
+
+    def _status(self) -> tuple[int, str]:
+        err = self._arm.error is not None
+        moving = any(abs(v) > 1e-9 for v in self._arm.qdot)
+        flags = (self.activated, self.homed, 0, err, self.paused or err, not moving, not moving)
+        return 2007, ",".join(str(int(f)) for f in flags)
+
+    def _pose(self) -> list[float]:
+        """Target pose of the TRF in the WRF (mm, deg), as GetPose reports it."""
+        q = tuple(self._arm.q.tolist())
+        key = (q, tuple(self.trf), tuple(self.wrf))
+        if self._pose_cache is None or self._pose_cache[0] != key:
+            T = self._T_wrf_base @ T_base_tool(self.robot, np.asarray(q), self._T_flange_tool)
+            self._pose_cache = (key, pose_mecademic_from_si(pose_from_transform(T)).tolist())
+        return self._pose_cache[1]
+
+    def _rt(self, code: int, ts: int) -> tuple[int, str]:
+        """One real-time message: the timestamp (µs), then the values."""
+        if code in (2200, 2210):
+            vals = (self._arm.q / DEG).tolist()
+        elif code in (2201, 2211):
+            vals = self._pose()
+        elif code in (2202, 2212):
+            vals = (self._arm.qdot / DEG).tolist()
+        elif code == 2229:
+            vals = self.trf
+        elif code == 2228:
+            vals = self.wrf
+        else:  # pragma: no cover - only codes of ALWAYS and OPTIONAL come here
+            raise ValueError(code)
+        return code, ",".join([str(ts)] + [f"{v:.6f}" for v in vals])
+
+    def _cycle(self, now: float) -> None:
+        """One monitoring cycle: the real-time data, then the cycle end (2230)."""
+        ts = self._ts(now)
+        with self._lock:
+            msgs = [self._rt(c, ts) for c in ALWAYS]
+            msgs += [self._rt(c, ts) for c in OPTIONAL if c in self.enabled_rt]
+        msgs.append((2230, str(ts)))
+        self._send(*msgs)
+
+    def _error(self, code: int, message: str) -> None:
+        with self._lock:
+            self._arm.inject_error(f"{message} [{code}]")
+            self.paused = True
+        self._send((code, message), self._status())
+
+    # --- commands ----------------------------------------------------------------------------
+
+    def _handle(self, raw: str) -> None:
+        """Answer one command as a firmware-9 Meca500 does."""
+        if not raw:
+            return  # the empty command mecademicpy sends first ("not a WebSocket")
+        raw = raw.lstrip("-")  # the "silent" prefix of firmware ≥ 9.2: no robot log
+        name, _, rest = raw.partition("(")
+        name = name.strip().lower()
+        args = [a.strip() for a in rest.rstrip(")").split(",")] if rest.strip(") ") else []
+        self.commands.append(raw)
+        handler = getattr(self, f"_cmd_{name}", None)
+        if handler is None:
+            self._send((1001, f"Unknown command: {name}"))
+            return
+        try:
+            handler(args)
+        except (ValueError, IndexError):
+            self._send((1003, f"Argument error in {raw}"))
+
+    def _cmd_getrobotserial(self, args):
+        self._send((2083, self.serial))
+
+    def _cmd_getfwversionfull(self, args):
+        self._send((2082, f"{self.firmware}.0-dentical-fake"))
+
+    def _cmd_getrealtimemonitoring(self, args):
+        self._send((2117, ",".join(str(c) for c in sorted(self.enabled_rt))))
+
+    def _cmd_getmonitoringinterval(self, args):
+        self._send((2116, f"{self.interval:.6f}"))
+
+    def _cmd_setrtc(self, args):
+        pass
+
+    def _cmd_connectionwatchdog(self, args):
+        pass
+
+    def _cmd_setctrlportmonitoring(self, args):
+        self._streaming = bool(int(float(args[0])))
+        self._send((2096, "Monitoring on control port enabled/disabled"), self._status())
+
+    def _cmd_synccmdqueue(self, args):
+        self._send((2097, args[0]))
+
+    def _cmd_getstatusrobot(self, args):
+        with self._lock:
+            self._send(self._status())
+
+    def _cmd_activaterobot(self, args):
+        self.activated = True
+        with self._lock:
+            self._send((2000, "Motors activated."), self._status())
+
+    def _cmd_deactivaterobot(self, args):
+        self.activated = self.homed = False
+        self._homing_done_at = None
+        with self._lock:
+            self._arm.command([0.0] * self.robot.n, self._t_arm - self._t0)
+            self._send((2004, "Motors deactivated."), self._status())
+
+    def _cmd_home(self, args):
+        if not self.activated:
+            self._send((1005, "Motors are not activated."))
+        elif self.homed:
+            self._send((2003, "Homing already done."))
+        else:
+            self._homing_done_at = time.perf_counter() + self._home_time
+
+    def _cmd_resumemotion(self, args):
+        with self._lock:
+            self.paused = self._arm.error is not None
+            self._send((2043, "Motion resumed."), self._status())
+
+    def _cmd_pausemotion(self, args):
+        with self._lock:
+            self.paused = True
+            self._arm.command([0.0] * self.robot.n, self._t_arm - self._t0)
+            self._send((2042, "Motion paused."), self._status())
+
+    def _cmd_clearmotion(self, args):
+        with self._lock:
+            # the queue is emptied and the arm brakes; the robot stays paused until ResumeMotion
+            self._arm.command([0.0] * self.robot.n, self._t_arm - self._t0)
+            self.paused = True
+            self._send((2044, "The motion was cleared."), self._status())
+
+    def _cmd_reseterror(self, args):
+        with self._lock:
+            if self._arm.error is None:
+                self._send((2006, "There was no error to reset."))
+                return
+            self._arm.reset_error()
+            self._send((2005, "The error was reset."), self._status())
+
+    def _six(self, args) -> list[float]:
+        vals = [float(a) for a in args]
+        if len(vals) != 6 or not all(math.isfinite(v) for v in vals):
+            raise ValueError(args)
+        return vals
+
+    def _cmd_settrf(self, args):
+        trf = self._six(args)
+        with self._lock:
+            self.trf = trf
+            self._T_flange_tool = tool_transform_from_settrf(trf)
+
+    def _cmd_setwrf(self, args):
+        wrf = self._six(args)
+        with self._lock:
+            self.wrf = wrf
+            self._T_wrf_base = np.linalg.inv(tool_transform_from_settrf(wrf))
+
+    def _cmd_setveltimeout(self, args):
+        t = float(args[0])
+        if not 0.001 <= t <= 1.0:
+            raise ValueError(t)
+        with self._lock:
+            self._arm.set_vel_timeout(t)
+
+    def _cmd_setmonitoringinterval(self, args):
+        t = float(args[0])
+        if not 0.001 <= t <= 1.0:
+            raise ValueError(t)
+        self.interval = t
+
+    def _cmd_setrealtimemonitoring(self, args):
+        if [a.lower() for a in args] == ["all"]:
+            self.enabled_rt = set(OPTIONAL)
+        else:
+            self.enabled_rt = {int(a) for a in args if a} & set(OPTIONAL)
+        self._cmd_getrealtimemonitoring(args)
+
+    def _cmd_movejointsvel(self, args):
+        t = time.perf_counter()
+        self.move_times.append(t)
+        qdot = self._six(args)
+        with self._lock:
+            if not self.activated:
+                self._send((1005, "Motors are not activated."))
+            elif not self.homed:
+                self._send((1006, "Homing has not been performed."))
+            elif self._arm.error is not None:
+                self._send((1011, "The robot is in error."))
+            elif not self.paused:
+                self._advance(t)  # the command acts from its arrival on
+                self._arm.command([v * DEG for v in qdot], t - self._t0)
+
+    def _get_rt(self, code: int) -> None:
+        with self._lock:
+            self._send(self._rt(code, self._ts()))
+
+    def _cmd_getrtjointpos(self, args):
+        self._get_rt(2210)
+
+    def _cmd_getrttargetjointpos(self, args):
+        self._get_rt(2200)
+
+    def _cmd_getrtcartpos(self, args):
+        self._get_rt(2211)
+
+    def _cmd_getrttargetcartpos(self, args):
+        self._get_rt(2201)
+
+    def _cmd_getrtjointvel(self, args):
+        self._get_rt(2212)
+
+    def _cmd_getrttrf(self, args):
+        self._get_rt(2229)
+
+    def _cmd_getrtwrf(self, args):
+        self._get_rt(2228)
+
+    def _cmd_getjoints(self, args):
+        with self._lock:
+            self._send((2026, ",".join(f"{v:.6f}" for v in (self._arm.q / DEG).tolist())))
+
+    def _cmd_getpose(self, args):
+        with self._lock:
+            self._send((2027, ",".join(f"{v:.6f}" for v in self._pose())))
+
+
+def main(argv: Sequence[str] | None = None) -> None:
+    """``python -m dentical.backends.fakes.meca500 [--host H] [--port P]``: serve until Ctrl-C."""
+    import argparse
+
+    ap = argparse.ArgumentParser(description="A fake Meca500 R3 (firmware 9) for rehearsals.")
+    ap.add_argument("--host", default="127.0.0.1")
+    ap.add_argument("--port", type=int, default=10000)
+    ap.add_argument("--trf", default="0,0,0,0,0,0", help="TRF it starts with (mm, deg)")
+    ns = ap.parse_args(argv)
+    trf = [float(v) for v in ns.trf.split(",")]
+    with FakeMeca500(host=ns.host, port=ns.port, trf=trf) as fake:
+        print(f"fake Meca500 listening on {fake.address} (Ctrl-C stops it)", flush=True)
+        try:
+            while True:
+                time.sleep(3600)
+        except KeyboardInterrupt:
+            pass
+
+
+if __name__ == "__main__":  # pragma: no cover
+    main()

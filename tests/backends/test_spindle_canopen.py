@@ -1,0 +1,290 @@
+"""The CANopen spindle backend against the fake CiA 402 drive on python-can's virtual bus.
+
+The real python-canopen client (BaseNode402, SDO, PDOs, EMCY, NMT) talks to the fake's
+LocalNode: the enable sequence, velocity commands and the actual velocity, the current from
+‰ of the rated current, faults, stop, fault reset, a lost link, a missing node, and the cost of
+``read``/``command_rpm`` (docs/devices.md#spindle-drive-cia-402-over-canopen,
+docs/hardware-spindle.md).
+"""
+
+from __future__ import annotations
+
+import statistics
+import time
+import uuid
+
+import pytest
+
+from dentical.backends.base import SpindleBackend, SpindleState
+from dentical.backends.fakes.cia402 import FakeCia402Drive, next_state
+from dentical.backends.spindle_canopen import (
+    CanAddress,
+    CanopenSpindle,
+    parse_can,
+    parse_spindle_spec,
+    state_name,
+)
+from dentical.errors import DeviceError, InputError
+from dentical.sim.spindle import SpindleParams
+
+NODE = 5
+#: a quiet motor: no noise, spikes nor inrush, so that currents are exact
+QUIET = SpindleParams(max_rpm=10000.0, noise=0.0, spike_rate=0.0, inrush=0.0, i0=0.05,
+                      tau=0.01)
+RATED = 2.0  # A
+
+
+def wait_for(predicate, timeout: float = 1.0):
+    """Poll ``predicate()`` until it is truthy (returns it) or fail after ``timeout`` s."""
+    t_end = time.monotonic() + timeout
+    while True:
+        v = predicate()
+        if v:
+            return v
+        if time.monotonic() > t_end:
+            raise AssertionError(f"not within {timeout} s")
+        time.sleep(0.002)
+
+
+@pytest.fixture
+def channel():
+    """A virtual-bus channel of this test's own."""
+    return f"dentical-test-{uuid.uuid4().hex[:8]}"
+
+
+@pytest.fixture
+def drive(channel):
+    with FakeCia402Drive(channel, NODE, spindle=QUIET, rated_current=RATED) as d:
+        yield d
+
+
+@pytest.fixture
+def connect(channel, drive):
+    """``connect(**kw)`` → a CanopenSpindle on the fake's bus, closed afterwards."""
+    made = []
+
+    def make(**kw):
+        sp = CanopenSpindle.connect(CanAddress("virtual", channel, NODE), **kw)
+        made.append(sp)
+        return sp
+
+    yield make
+    for sp in made:
+        sp.close()
+
+
+def test_enable_sequence_reaches_operation_enabled(connect, drive):
+    sp = connect()
+    assert isinstance(sp, SpindleBackend)
+    assert drive.state == "SWITCH ON DISABLED" and drive.mode == 3  # profile velocity
+    sp.enable()
+    assert drive.state == "OPERATION ENABLED"
+    cws = drive.controlwords
+    i6 = cws.index(0x06)
+    assert cws[i6:i6 + 3] == [0x06, 0x07, 0x0F]  # shutdown, switch on, enable operation
+    assert state_name(sp.status()["statusword"]) == "OPERATION ENABLED"
+    s = sp.read()
+    assert isinstance(s, SpindleState) and s.fault is None
+
+
+def test_velocity_reaches_0x60ff_and_the_actual_follows(connect, drive):
+    sp = connect(enable=True, gear_ratio=2.0)  # the motor turns twice per file revolution
+    sp.command_rpm(300.0)
+    wait_for(lambda: drive.target == 600)  # 0x60FF in motor rpm
+    s = wait_for(lambda: (r := sp.read()) and abs(r.rpm - 300.0) <= 0.5 and r)
+    assert s.fault is None
+    sp.command_rpm(-150.0)  # reversal: a sign change of 0x60FF
+    wait_for(lambda: drive.target == -300)
+    wait_for(lambda: abs(sp.read().rpm + 150.0) <= 0.5)
+    sp.command_rpm(1e6)  # clamped to ±max_rpm at the file
+    wait_for(lambda: drive.target == 2000)
+    with pytest.raises(InputError, match="not finite"):
+        sp.command_rpm(float("nan"))
+
+
+def test_csv_mode(connect, drive):
+    sp = connect(mode="csv", enable=True)
+    assert drive.mode == 9 and sp.status()["mode"] == "CYCLIC SYNCHRONOUS VELOCITY"
+    sp.command_rpm(200.0)
+    wait_for(lambda: abs(sp.read().rpm - 200.0) <= 0.5)
+
+
+def test_current_in_amperes_from_permille_of_rated(connect, drive):
+    sp = connect(enable=True)
+    sp.command_rpm(300.0)
+    drive.set_load(0.02)  # N·m: 0.5 A over the 0.05 A idle with k_t = 0.04 N·m/A
+    wait_for(lambda: abs(sp.read().current - 0.55) < 1e-9)
+    st = sp.status()
+    assert st["rated_current_A"] == RATED and abs(st["current_A"] - 0.55) < 1e-9
+    assert st["torque_permille"] == 250  # 0.02 N·m of the rated 0.08 N·m
+    drive.set_load(-0.02)  # the magnitude, whatever the direction of the load
+    wait_for(lambda: abs(sp.read().current - 0.55) < 1e-9)
+
+
+def test_a_drive_fault_shows_in_read_and_stop_leaves_it_safe(connect, drive):
+    sp = connect(enable=True)
+    sp.command_rpm(300.0)
+    wait_for(lambda: sp.read().rpm > 290)
+    drive.fault(0x2310)  # over current: statusword fault bit and an EMCY
+    fault = wait_for(lambda: sp.read().fault)
+    assert f"node {NODE}" in fault and "drive fault" in fault
+    wait_for(lambda: "0x2310" in (sp.read().fault or ""))
+    sp.stop()
+    wait_for(lambda: drive.target == 0)
+    assert drive.state == "FAULT"  # stop neither resets nor re-enables
+    sp.command_rpm(300.0)  # a faulted drive does not turn, whatever it is told
+    wait_for(lambda: abs(sp.read().rpm) < 1.0)
+    with pytest.raises(DeviceError, match="in fault"):
+        sp.enable()
+
+
+def test_fault_reset_leaves_the_drive_disabled(connect, drive):
+    sp = connect(enable=True)
+    drive.fault(0x4210)
+    wait_for(lambda: sp.read().fault)
+    assert sp.fault_reset() is True
+    assert drive.state == "SWITCH ON DISABLED" and drive.fault_code == 0
+    wait_for(lambda: sp.read().fault is None)
+    assert sp.fault_reset() is False  # nothing to reset
+    sp.enable()
+    sp.command_rpm(100.0)
+    wait_for(lambda: abs(sp.read().rpm - 100.0) <= 0.5)
+
+
+def test_a_persistent_fault_is_named(connect, drive):
+    sp = connect()
+    sp.state_timeout = 0.0  # one attempt of BaseNode402's (0.8 s) is enough here
+    drive.fault(0x4310, persists=True)  # the cause is still there
+    wait_for(lambda: sp.read().fault)
+    t0 = time.monotonic()
+    with pytest.raises(DeviceError, match=r"stuck in fault \(statusword 0x"):
+        sp.fault_reset()
+    assert time.monotonic() - t0 < 5.0
+    drive.clear()
+    assert sp.fault_reset() is True
+
+
+def test_stop_disables_operation(connect, drive):
+    sp = connect(enable=True)
+    sp.command_rpm(400.0)
+    wait_for(lambda: sp.read().rpm > 390)
+    sp.stop()
+    wait_for(lambda: drive.state == "SWITCHED ON" and drive.target == 0)
+    wait_for(lambda: abs(sp.read().rpm) < 1.0)
+    assert sp.read().fault is None  # stopped on purpose is not a fault
+    sp.enable()
+    assert drive.state == "OPERATION ENABLED"
+
+
+def test_a_drive_leaving_operation_enabled_is_a_fault(connect, drive):
+    sp = connect(enable=True)
+    drive.node.sdo[0x6040].raw = 0x00  # as if another master, or the drive, disabled it
+    fault = wait_for(lambda: sp.read().fault)
+    assert "left operation enabled" in fault
+
+
+def test_lost_link_shows_in_read(connect, drive):
+    sp = connect(enable=True)
+    assert sp.read().fault is None
+    drive.silence()
+    fault = wait_for(lambda: sp.read().fault, timeout=2 * sp.stale_after + 0.5)
+    assert "no data from the drive" in fault and f"node {NODE}" in fault
+    with pytest.raises(DeviceError, match="no answer"):
+        sp.status()
+    sp.close()  # on a silent drive: only closes the bus
+
+
+def test_close_disables_and_leaves_preoperational(connect, drive):
+    sp = connect(enable=True)
+    sp.command_rpm(200.0)
+    sp.close()
+    wait_for(lambda: drive.state == "SWITCH ON DISABLED" and drive.target == 0)
+    wait_for(lambda: drive.node.nmt.state == "PRE-OPERATIONAL")
+    sp.close()  # twice is harmless
+
+
+def test_a_missing_node_fails_fast_and_clearly(channel):
+    t0 = time.monotonic()
+    with pytest.raises(DeviceError) as err:
+        CanopenSpindle.connect(CanAddress("virtual", channel, 9))
+    assert time.monotonic() - t0 < 5.0
+    msg = str(err.value)
+    assert msg.startswith(f"CAN virtual:{channel} node 9: no answer") and "\n" not in msg
+    assert err.value.exit_code == 3
+
+
+def test_a_bus_that_cannot_open_is_named():
+    with pytest.raises(DeviceError, match="CAN nosuch:x: cannot open the bus"):
+        CanopenSpindle.connect(CanAddress("nosuch", "x", 1))
+
+
+def test_identity(connect, drive):
+    ident = connect().identity()
+    assert ident["device_type"] & 0xFFFF == 402
+    assert ident["vendor_id"] == 0xDE7 and ident["device_name"] == "dentical fake CiA 402 drive"
+    assert ident["software_version"].startswith("dentical ")
+
+
+def test_cost_of_read_and_command_rpm(connect, drive):
+    """read() must not touch the bus; command_rpm() is one frame. Medians and p99 in µs."""
+    sp = connect(enable=True)
+
+    def cost(fn, n):
+        ts = []
+        for i in range(n):
+            t = time.perf_counter()
+            fn(i)
+            ts.append(time.perf_counter() - t)
+        ts.sort()
+        return statistics.median(ts) * 1e6, ts[int(0.99 * n)] * 1e6
+
+    r_med, r_p99 = cost(lambda i: sp.read(), 20000)
+    # at the loop's pace (500 Hz) so that the fake keeps up, as a drive on a real bus does
+    c = []
+    for i in range(200):
+        t = time.perf_counter()
+        sp.command_rpm(300.0 + i % 3)
+        c.append(time.perf_counter() - t)
+        time.sleep(0.002)
+    c.sort()
+    c_med, c_p99 = statistics.median(c) * 1e6, c[198] * 1e6
+    print(f"\nread(): median {r_med:.2f} µs, p99 {r_p99:.2f} µs; "
+          f"command_rpm(): median {c_med:.1f} µs, p99 {c_p99:.1f} µs")
+    assert r_med < 20.0  # a cached tuple and a clock read
+    assert c_med < 1000.0  # one CAN frame: far below the 2 ms tick
+
+
+@pytest.mark.parametrize(("text", "expect"), [
+    ("can:virtual:test:5", ("virtual", "test", 5)),
+    ("can:can0:1", ("socketcan", "can0", 1)),
+    ("can:socketcand:host:29536:3", ("socketcand", "host:29536", 3)),
+    ("can:pcan:PCAN_USBBUS1:0x10", ("pcan", "PCAN_USBBUS1", 16)),
+])
+def test_parse_spindle_spec(text, expect):
+    a = parse_spindle_spec(text)
+    assert (a.interface, a.channel, a.node) == expect
+
+
+@pytest.mark.parametrize(("text", "fragment"), [
+    ("sim", "expected can:INTERFACE:CHANNEL:NODE"),
+    ("can:virtual:test:x", "is not a number"),
+    ("can:virtual:test:200", "1 to 127"),
+])
+def test_parse_spindle_spec_refusals(text, fragment):
+    with pytest.raises(InputError, match=fragment):
+        parse_spindle_spec(text)
+
+
+def test_parse_can():
+    assert parse_can("virtual:x", 3) == CanAddress("virtual", "x", 3)
+    assert parse_can("can0", 1).interface == "socketcan"
+    with pytest.raises(InputError, match="--node 0"):
+        parse_can("virtual:x", 0)
+
+
+def test_fake_quick_stop_and_state_machine():
+    assert next_state("OPERATION ENABLED", 0x02, 0x0F) == "QUICK STOP ACTIVE"
+    assert next_state("QUICK STOP ACTIVE", 0x0F, 0x02) == "OPERATION ENABLED"
+    assert next_state("FAULT", 0x80, 0x80) == "FAULT"  # no rising edge, no reset
+    assert next_state("FAULT", 0x80, 0x00) == "SWITCH ON DISABLED"
+    assert next_state("SWITCH ON DISABLED", 0x0F, 0x00) == "SWITCH ON DISABLED"  # 0x06 first
