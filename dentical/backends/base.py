@@ -61,12 +61,16 @@ class WrenchSample(NamedTuple):
         The sensor's own status (False: a non-zero Net F/T status word).
     sequence : int
         The device's sample counter, for gap detection.
+    fault : str or None
+        What is wrong when ``ok`` is False, in one line naming the sensor (a status word, a
+        sequence gap); None lets the supervisor say "the sensor reports a fault".
     """
 
     t: float
     wrench: tuple[float, float, float, float, float, float]
     ok: bool = True
     sequence: int = 0
+    fault: str | None = None
 
 
 class SpindleState(NamedTuple):

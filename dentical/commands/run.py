@@ -22,8 +22,17 @@ FAULTS = ("force-spike", "sensor-dropout", "robot-error")
 
 
 @click.command("run")
-@click.option("--sim", is_flag=True, help="Run on the simulated rig (required: the real devices "
-                                          "come with their own backends).")
+@click.option("--sim", is_flag=True, help="Run on the simulated rig (no hardware).")
+@click.option("--robot", default=None, metavar="HOST[:PORT]",
+              help="The real Meca500 (port 10000 by default); needs --ft as well.")
+@click.option("--ft", default=None, metavar="HOST[:RDT_PORT]",
+              help="The real Net F/T box (RDT port 49152 by default).")
+@click.option("--ft-http-port", type=click.IntRange(1, 65535), default=80, show_default=True,
+              metavar="PORT", help="The Net F/T box's web port (its netftapi2.xml).")
+@click.option("--spindle", default=None, metavar="can:IFACE:CHANNEL:NODE|sim",
+              help="The spindle drive with real devices (CiA 402 over CANopen), or 'sim' for a "
+                   "simulated motor; required to drill on the rig.")
+@click.option("--yes", is_flag=True, help="Do not ask before the real arm moves.")
 @click.option("--mode", type=click.Choice(["drag", "drill"]), default="drag", show_default=True,
               help="drag: all six axes follow the hand. drill: self-aligning pecking with the "
                    "file-rotation guard.")
@@ -34,8 +43,9 @@ FAULTS = ("force-spike", "sensor-dropout", "robot-error")
 @click.option("--profile", type=click.Path(dir_okay=False), default=None,
               help="Calibration profile: [axis] (the tool frame; required to drill) and "
                    "[gravity] (the payload to compensate).")
-@click.option("--rate", type=float, default=1000.0, show_default=True, metavar="HZ",
-              help="Control rate.")
+@click.option("--rate", type=float, default=None, metavar="HZ",
+              help="Control rate: default 1000 in simulation, 500 on the rig (the Meca500 takes a "
+                   "velocity command every 2 ms).")
 @click.option("--no-reverse", is_flag=True,
               help="Turn the file-rotation guard off (for comparison: files break).")
 @click.option("--realtime", is_flag=True,
@@ -58,7 +68,8 @@ FAULTS = ("force-spike", "sensor-dropout", "robot-error")
               help="Record this run in the file logbook under the file ID (a retired file is "
                    "refused); the simulated file starts with the damage recorded for it.")
 @logbook_option
-def run(sim, mode, duration, seed, profile, rate, no_reverse, realtime, log_path, log_every,
+def run(sim, robot, ft, ft_http_port, spindle, yes, mode, duration, seed, profile, rate,
+        no_reverse, realtime, log_path, log_every,
         inject, mass, damping, deadband, threshold_mA, debounce_ms, reverse_deg, reverse_ms,
         max_reversals, window_s, force_limit, as_json, output, file_id, logbook_path):
     """Drag the tool by hand or drill a canal, with every safety limit, on the simulated rig.
@@ -74,16 +85,26 @@ def run(sim, mode, duration, seed, profile, rate, no_reverse, realtime, log_path
     """
     from dentical.errors import InputError
 
-    if not sim:
-        raise InputError("only the simulated rig exists so far: give --sim (the Meca500, "
-                         "Net F/T and spindle backends come in a later release)")
+    real = robot is not None or ft is not None or spindle is not None
+    if sim and real:
+        raise InputError("--sim runs without hardware: leave out --robot, --ft and --spindle "
+                         "(or --sim to use them)")
+    if not sim and not real:
+        raise InputError("give --sim for the simulated rig, or --robot and --ft (and --spindle "
+                         "to drill) for the real one")
+    if real:
+        _check_real_options(robot, ft, spindle, mode, realtime, inject, file_id)
     check_outputs({"--log": log_path, "-o": output}, inputs=[profile])
     from dentical.io.profile import load_profile
     from dentical.runtime.config import run_config
 
     prof = load_profile(profile, must_exist=True) if profile else None
+    if real:
+        _require_calibration(prof, profile)
     if duration is None:
         duration = 10.0 if mode == "drag" else 60.0
+    if rate is None:
+        rate = 500.0 if real else 1000.0
     cfg = run_config(mode=mode, duration=duration, rate=rate, seed=seed, profile=prof,
                      reverse=not no_reverse, mass=mass, damping=damping, deadband=deadband,
                      threshold_mA=threshold_mA, debounce_ms=debounce_ms, reverse_deg=reverse_deg,
@@ -92,6 +113,9 @@ def run(sim, mode, duration, seed, profile, rate, no_reverse, realtime, log_path
                      inject=inject)
     for note in cfg.notes:
         warn(note)
+    if real:
+        return _run_real(cfg, prof, robot, ft, ft_http_port, spindle or "sim", yes, log_path,
+                         as_json, output)
     from dentical.runtime.session import file_document, simulate, simulate_logged
 
     book = _open_logbook(file_id, logbook_path, {"--log": log_path, "-o": output})
@@ -112,6 +136,62 @@ def run(sim, mode, duration, seed, profile, rate, no_reverse, realtime, log_path
     if book is not None:
         doc["file"] = file_document(result, record, book)
         _warn_file_limits(book.path, file_id)
+    deliver(output, as_json, doc, lambda: _render(doc))
+    if doc["stop_reason"] != "completed":
+        raise click.exceptions.Exit(3)
+
+
+def _check_real_options(robot, ft, spindle, mode, realtime, inject, file_id) -> None:
+    """What a run on the real rig needs and cannot take, refused before anything connects."""
+    from dentical.errors import InputError
+
+    if robot is None or ft is None:
+        raise InputError("the real rig needs both --robot HOST[:PORT] and --ft HOST[:RDT_PORT]")
+    if mode == "drill" and spindle is None:
+        raise InputError("drilling on the rig needs --spindle can:IFACE:CHANNEL:NODE (or "
+                         "--spindle sim for a simulated motor)")
+    for flag, given in (("--realtime", realtime), ("--inject", inject), ("--file-id", file_id)):
+        if given:
+            raise InputError(f"{flag} is for --sim runs only (the rig runs in real time and "
+                             "its faults are real)")
+
+
+def _require_calibration(prof, path) -> None:
+    """The rig moves with the calibrated tool frame and payload, never with defaults."""
+    from dentical.errors import InputError
+
+    if prof is None:
+        raise InputError("the real rig needs --profile with [axis] and [gravity]: the tool "
+                         "frame and the payload to compensate", remedy="axis")
+    prof.require_axis()
+    prof.require_gravity()
+
+
+def _run_real(cfg, prof, robot, ft, ft_http_port, spindle, yes, log_path, as_json, output):
+    """Connect, confirm, run the loop on the rig, report; exit 3 on a safety stop."""
+    from dentical.kinematics.robot import meca500_r3
+    from dentical.runtime.devices import DeviceOptions, jitter_figures, open_rig
+    from dentical.runtime.session import run_on_rig
+
+    options = DeviceOptions(robot=robot, ft=ft, ft_http_port=ft_http_port, spindle=spindle)
+    trf = prof.require_axis().settrf_mm_deg
+    with open_rig(options, meca500_r3(), trf, rate=cfg.rate, seed=cfg.seed) as rig:
+        if not yes:
+            click.confirm(f"The arm at {rig.describe['robot']} will move under {cfg.mode} "
+                          f"control for up to {cfg.duration:g} s (spindle: "
+                          f"{rig.describe['spindle']}). Keep a hand on the e-stop. Start?",
+                          abort=True, err=True)
+        live = None if as_json or output == "-" else _live_display()
+        try:
+            result = run_on_rig(cfg, rig, log_path=log_path,
+                                on_tick=live.update if live else None)
+        finally:
+            if live is not None:
+                live.stop()
+        doc = result.document()
+        doc["devices"] = dict(rig.describe)
+        doc["timing"] = jitter_figures(rig.clock.lateness)
+        doc["sensor_lost"] = rig.sensor.lost
     deliver(output, as_json, doc, lambda: _render(doc))
     if doc["stop_reason"] != "completed":
         raise click.exceptions.Exit(3)
@@ -179,6 +259,14 @@ def _render(doc: dict) -> None:
     rows = [("stop reason", doc["stop_reason"]), ("detail", doc["detail"]),
             ("simulated time", f"{doc['sim_seconds']:.3f} s ({doc['steps']} steps)"),
             ("speed", f"{doc['realtime_factor']:.1f}× real time")]
+    if doc.get("devices"):  # the real rig: its devices and how well the ticks kept time
+        tm = doc["timing"]
+        rows[2:4] = [("run time", f"{doc['sim_seconds']:.3f} s ({doc['steps']} ticks at "
+                                  f"{doc['rate_hz']:g} Hz)"),
+                     ("tick lateness", f"median {fmt(tm['median_ms'], 3)} ms, 99 % "
+                                       f"{fmt(tm['p99_ms'], 3)} ms, max {fmt(tm['max_ms'], 2)} ms"),
+                     *((k, str(v)) for k, v in doc["devices"].items()),
+                     ("F/T records lost", str(doc["sensor_lost"]))]
     if doc["mode"] == "drag":
         rows += [("tracking error RMS", f"{fmt(doc['tracking_rms_mm'], 2)} mm"),
                  ("largest contact force", f"{fmt(doc['max_force_N'], 2)} N"),

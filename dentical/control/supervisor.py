@@ -148,6 +148,8 @@ class Supervisor:
         q: Sequence[float] = (),
         tip: Sequence[float] | None = None,
         rotation_alarm: bool = False,
+        sensor_fault: str | None = None,
+        spindle_fault: str | None = None,
     ) -> Verdict:
         """Judge one tick.
 
@@ -169,6 +171,10 @@ class Supervisor:
             Tool-tip position in the base frame (m), for the workspace box.
         rotation_alarm : bool
             The file-rotation guard retracted and raised its alarm.
+        sensor_fault : str or None
+            The sensor backend's own account of a fault (with ``sensor_ok`` False).
+        spindle_fault : str or None
+            The spindle drive's fault or lost link, if any.
 
         Returns
         -------
@@ -181,7 +187,9 @@ class Supervisor:
             return self._latch("robot", f"robot error: {robot_error}")
         if wrench_tip is None or not sensor_ok:
             return self._latch("sensor", "no force/torque sample" if sensor_ok
-                               else "the force/torque sensor reports a fault")
+                               else sensor_fault or "the force/torque sensor reports a fault")
+        if spindle_fault:
+            return self._latch("spindle", f"spindle: {spindle_fault}")
         # one sum is finite exactly when every entry is (a NaN or an inf propagates); only
         # entries near 1e308, absurd anyway, could overflow it
         if not math.isfinite(sum(wrench_tip)):

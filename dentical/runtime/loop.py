@@ -192,13 +192,14 @@ def run_loop(
                     w_tip = tuple([a - b for a, b in zip(w_tip, offset)])
                 age = t - sample.t
                 raw = sample.wrench
-                ok = sample.ok
+                ok, sensor_fault = sample.ok, sample.fault
             else:
-                w_tip, age, raw, ok = None, math.inf, (math.nan,) * 6, True
+                w_tip, age, raw, ok, sensor_fault = None, math.inf, (math.nan,) * 6, True, None
             verdict = supervisor.check(
                 wrench_tip=w_tip, sample_age=age, sensor_ok=ok, robot_error=a.error,
                 tick_seconds=tick_seconds if judge_deadline else 0.0, q=a.q.tolist(), tip=p_tip,
                 rotation_alarm=rotation is not None and rotation.s.state == "RETRACT",
+                sensor_fault=sensor_fault, spindle_fault=sp.fault,
             )
             depth = ((p_tip[0] - tip0[0]) * axis0[0] + (p_tip[1] - tip0[1]) * axis0[1]
                      + (p_tip[2] - tip0[2]) * axis0[2])
@@ -208,7 +209,7 @@ def run_loop(
                 reason, detail = verdict.reason, verdict.detail
                 arm.stop()
                 spindle.stop()
-                if drilling and verdict.reason in ("force", "torque", "rotation"):
+                if drilling and verdict.reason in ("force", "torque", "rotation", "spindle"):
                     drill.withdraw()  # pull the file out along the tool axis, spindle stopped
                     withdraw_until = t + 2.0
             if stop is not None:

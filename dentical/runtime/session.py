@@ -19,7 +19,7 @@ from dentical.runtime.config import RunConfig
 from dentical.runtime.filelife import FileMeter
 from dentical.runtime.loop import CREEP_MAX, LOG_COLUMNS, RunSummary, run_loop
 
-__all__ = ["SessionResult", "file_document", "simulate", "simulate_logged"]
+__all__ = ["SessionResult", "file_document", "run_on_rig", "simulate", "simulate_logged"]
 
 
 @dataclass
@@ -225,3 +225,19 @@ def simulate_logged(config: RunConfig, logbook: Logbook, file_id: str, **kw) -> 
                                status="crashed")
         raise
     return result, logbook.finish_run(run_id, result.usage, result.summary.stop_reason)
+
+
+def run_on_rig(config: RunConfig, rig, *, log_path: str | None = None,
+               on_tick=None) -> SessionResult:
+    """Run ``config`` on connected devices (:func:`dentical.runtime.devices.open_rig`).
+
+    The same loop as :func:`simulate`, on the wall clock, judging deadlines; there is no
+    simulated world, so the summary's canal figures (depth in the canal, alignment,
+    completeness) are absent. The log is written as the run goes and closed on any exit.
+    """
+    log = None
+    if log_path:
+        log = CsvStream(log_path, [c for c, _ in LOG_COLUMNS], [f for _, f in LOG_COLUMNS])
+    summary = run_loop(config, rig.arm, rig.sensor, rig.spindle, rig.clock, log=log,
+                       truth=None, on_tick=on_tick, judge_deadline=True)
+    return SessionResult(config, summary, None, log_path)
