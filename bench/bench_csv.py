@@ -84,8 +84,8 @@ def run() -> list[dict]:
         header = _run_log(run_log, RUN_LOG_ROWS)
         state = ("rotation", "phase", "safety")
         numeric = [i for i, h in enumerate(header) if h not in state]
-        rows.append(row(f"csv read a {RUN_LOG_ROWS:,}-row run log ({len(header)} columns, "
-                        "3 text; dentical plot's read_table)".replace(",", " ", 1),
+        rows.append(row(f"csv read run log {RUN_LOG_ROWS:,} × {len(header)} (3 text, as "
+                        "dentical plot)".replace(",", " "),
                         *median_pair(lambda: read_table(run_log, numbers=(*TIP_WRENCH, "depth_mm"),
                                                         text=state),
                                      lambda: np.loadtxt(run_log, delimiter=",", skiprows=1,

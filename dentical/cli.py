@@ -49,6 +49,8 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "robot": ("dentical.commands.robot:robot", "The Meca500 arm: check its connection, state and FK."),
     "ft": ("dentical.commands.ft:ft", "The Net F/T force/torque sensor: mean, noise, rate."),
     "spindle": ("dentical.commands.spindle:spindle", "The CiA 402 spindle drive over CANopen: check it."),
+    "record": ("dentical.commands.record:record",
+               "Record poses and averaged wrenches for tcp and gravity-fit."),
 }
 
 

@@ -22,6 +22,17 @@ How a 500 Hz loop uses it (docs/hardware-meca500.md#in-the-control-loop):
 * :meth:`~Meca500Arm.close` (also on leaving a ``with`` block, by an exception or Ctrl-C)
   stops, deactivates the robot it activated and disconnects.
 
+For recording (``dentical record``, docs/hardware-record.md), outside any control loop:
+
+* :meth:`~Meca500Arm.snapshot` returns a :class:`RobotReading` of one monitoring cycle: the
+  joints, the robot's pose (``GetPose``: the TRF in the WRF) and the TRF and WRF it holds.
+* :meth:`~Meca500Arm.move_joints` sends one ``MoveJoints`` and blocks until the robot reports
+  the motion done (mecademicpy's ``WaitIdle``: a checkpoint, then end of block); a robot error
+  or a lost link raises :class:`~dentical.errors.DeviceError`.
+* :meth:`Meca500Arm.monitor` connects to the **monitoring port** (10001) instead, which reads
+  the robot without taking control, so a person can jog it from the MecaPortal meanwhile; it
+  returns a :class:`Meca500Monitor` with ``read()``, ``snapshot()`` and ``close()``.
+
 mecademicpy runs three threads of its own (socket receive, socket send, message handling);
 all of this class's calls are made from the loop's thread. ``mecademicpy`` (the ``devices``
 extra) is imported on the first connection, not with this module: without it, connecting
@@ -46,10 +57,13 @@ from dentical.kinematics.forward import T_base_tool
 from dentical.kinematics.robot import MECA500_VMAX_DEG_S, SerialRobot, meca500_r3
 
 __all__ = [
+    "DEFAULT_MONITOR_PORT",
     "DEFAULT_PORT",
     "EXTRA_HINT",
     "Meca500Arm",
     "Meca500Info",
+    "Meca500Monitor",
+    "RobotReading",
     "check",
     "fk_error",
     "parse_address",
@@ -57,6 +71,8 @@ __all__ = [
 
 #: the Meca500's control port (docs/devices.md#connection-and-framing)
 DEFAULT_PORT = 10000
+#: the Meca500's monitoring port (docs/devices.md#connection-and-framing)
+DEFAULT_MONITOR_PORT = 10001
 #: what to install when mecademicpy is missing
 EXTRA_HINT = 'mecademicpy is not installed: pip install "dentical[devices]"'
 #: how long a TCP connection may take, refusals retried (s)
@@ -146,6 +162,60 @@ class Meca500Info:
     pose_mm_deg: np.ndarray
     trf_mm_deg: np.ndarray
     wrf_mm_deg: np.ndarray
+
+
+@dataclass(frozen=True)
+class RobotReading:
+    """One monitoring cycle of the robot, in the robot's own units (mm, deg).
+
+    Attributes
+    ----------
+    t : float
+        The robot's timestamp of the cycle (s).
+    joints_deg : ndarray, shape (6,)
+        The joint set (deg): the target joints of the cycle, where the robot holds the arm
+        (at rest the encoders agree with it to the servo error, far below 0.001°).
+    pose_mm_deg : ndarray, shape (6,)
+        The robot's pose of the same cycle, as ``GetPose`` reports it: the TRF in the WRF,
+        x, y, z (mm), α, β, γ (deg, mobile XYZ).
+    trf_mm_deg, wrf_mm_deg : ndarray, shape (6,)
+        The tool and world frames the robot held (mm, deg, as ``SetTrf``/``SetWrf``).
+    """
+
+    t: float
+    joints_deg: np.ndarray
+    pose_mm_deg: np.ndarray
+    trf_mm_deg: np.ndarray
+    wrf_mm_deg: np.ndarray
+
+
+def _reading(client, where: str, timeout: float, query_frames: bool) -> RobotReading:
+    """The latest complete cycle of ``client`` (mecademicpy's stable real-time copy).
+
+    ``query_frames`` asks for the TRF and WRF when the cycle does not carry them (the
+    control port sends them only on request); the monitoring port sends them as events.
+    """
+    try:
+        if not client.IsConnected():
+            raise DeviceError(f"robot connection {where} lost (the link closed)")
+        rt = client.GetRobotRtData(synchronous_update=False)
+        trf, wrf = rt.rt_trf, rt.rt_wrf
+        if query_frames and (trf.timestamp == 0 or wrf.timestamp == 0):
+            trf = client.GetRtTrf(include_timestamp=True, synchronous_update=True, timeout=timeout)
+            wrf = client.GetRtWrf(include_timestamp=True, synchronous_update=True, timeout=timeout)
+    except DeviceError:
+        raise
+    except Exception as exc:  # noqa: BLE001 - mecademicpy's timeouts and a closed link
+        raise DeviceError(f"robot {where} stopped answering ({type(exc).__name__}: {exc})") from None
+    jt, pose = rt.rt_target_joint_pos, rt.rt_target_cart_pos
+    if jt.timestamp == 0 or pose.timestamp == 0:
+        raise DeviceError(f"robot {where}: no real-time joints and pose received yet")
+    if trf.timestamp == 0 or wrf.timestamp == 0:
+        raise DeviceError(f"robot {where}: the robot sent no TRF and WRF (real-time codes 2229, "
+                          "2228)")
+    return RobotReading(jt.timestamp * 1e-6, np.array(jt.data[:6], dtype=float),
+                        np.array(pose.data[:6], dtype=float), np.array(trf.data[:6], dtype=float),
+                        np.array(wrf.data[:6], dtype=float))
 
 
 def fk_error(robot: SerialRobot, info: Meca500Info, trf_mm_deg=None) -> tuple[float, float]:
@@ -443,6 +513,108 @@ class Meca500Arm:
             return
         self._send(self._zero)
 
+    # --- recording: readings and point-to-point moves ----------------------------------------
+
+    def snapshot(self, timeout: float = 2.0) -> RobotReading:
+        """Joints, pose, TRF and WRF of the latest monitoring cycle (mm, deg); see RobotReading.
+
+        Raises
+        ------
+        DeviceError
+            The link is lost or the robot is in error (one line naming ``host:port``).
+        """
+        st = self.read()
+        if st.error is not None:
+            raise DeviceError(st.error)
+        return _reading(self._r, self.address, timeout, query_frames=True)
+
+    def move_joints(self, q_deg, timeout: float = 60.0, joint_vel_percent: float | None = None) -> None:
+        """``MoveJoints`` to ``q_deg`` (deg, shape (6,)) and wait until the robot is idle.
+
+        Parameters
+        ----------
+        q_deg : sequence of 6 float
+            Target joints (deg); the caller checks them against the limits first.
+        timeout : float
+            Longest wait for the move (s).
+        joint_vel_percent : float, optional
+            ``SetJointVel`` first: percent (0.001–100) of the joints' speed limits.
+
+        Raises
+        ------
+        DeviceError
+            A robot error during the move (its message), a lost link, or no end within
+            ``timeout``: one line naming ``host:port``.
+        """
+        if self._fault is not None:
+            raise DeviceError(self._fault)
+        q = [float(v) for v in q_deg]
+        r = self._r
+        try:
+            if joint_vel_percent is not None:
+                r.SetJointVel(float(joint_vel_percent))
+            r.MoveJoints(*q)
+            r.WaitIdle(timeout=timeout)
+        except Exception as exc:  # noqa: BLE001 - mecademicpy's interrupts, timeouts, link loss
+            st = self.read()
+            if st.error is not None:
+                raise DeviceError(st.error) from None
+            if type(exc).__name__ == "TimeoutException":
+                raise DeviceError(f"robot {self.address}: the move to {_six(q)} deg did not end "
+                                  f"within {timeout:g} s") from None
+            raise DeviceError(f"robot {self.address}: the move to {_six(q)} deg failed "
+                              f"({type(exc).__name__}: {exc})") from None
+        st = self.read()
+        if st.error is not None:
+            raise DeviceError(st.error)
+
+    @classmethod
+    def monitor(cls, address: str, robot: SerialRobot | None = None, *,
+                port: int = DEFAULT_MONITOR_PORT, timeout: float = 2.0) -> Meca500Monitor:
+        """Connect to the monitoring port: read the robot without taking control.
+
+        Parameters
+        ----------
+        address : str
+            ``HOST[:PORT]`` as for :meth:`connect`; only the host is used.
+        port : int
+            The monitoring port (10001 on a Meca500).
+        timeout : float
+            The greeting (s); a refusing robot fails within CONNECT_TIMEOUT.
+
+        Raises
+        ------
+        DeviceError
+            The robot refuses or does not answer, naming ``host:port``.
+        """
+        mdr = _mecademicpy()
+        ip, _ = parse_address(address)
+        if not 0 < int(port) < 65536:
+            raise InputError(f"monitoring port {port} is outside 1-65535")
+        where = f"{ip}:{int(port)}"
+        client = mdr.Robot()
+        client.default_timeout = timeout
+        try:
+            client.Connect(where, monitor_mode=True, disconnect_on_exception=False,
+                           timeout=CONNECT_TIMEOUT, set_rtc=mdr.SetRtcMode.DONT_SET_RTC)
+        except Exception as exc:  # noqa: BLE001
+            msg = _connect_failure(where, exc, timeout)
+            raise DeviceError(msg.replace("control port, 10000", "monitoring port, 10001")) from None
+        mon = Meca500Monitor(client, where, robot if robot is not None else meca500_r3(), timeout)
+        deadline = time.perf_counter() + timeout
+        try:
+            # the first complete cycle: joints, pose, and the frames sent on connection
+            while True:
+                try:
+                    return mon if mon.snapshot() is not None else mon
+                except DeviceError:
+                    if time.perf_counter() > deadline or not client.IsConnected():
+                        raise
+                time.sleep(0.005)
+        except BaseException:
+            mon.close()
+            raise
+
     # --- information and shutdown ------------------------------------------------------------
 
     def info(self, timeout: float = 2.0) -> Meca500Info:
@@ -502,6 +674,80 @@ class Meca500Arm:
                 pass
 
     def __enter__(self) -> Meca500Arm:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+
+def _six(v) -> str:
+    return ",".join(f"{float(x):.3f}" for x in v)
+
+
+class Meca500Monitor:
+    """A read-only connection to a Meca500's monitoring port (:meth:`Meca500Arm.monitor`).
+
+    It never commands the robot, so another client (the MecaPortal, a pendant program) may
+    hold the control port and jog the arm meanwhile. The data arrive at the monitoring
+    interval the controlling client set (1/60 s by default).
+
+    Attributes
+    ----------
+    robot : SerialRobot
+    address : str
+        ``host:port`` of the monitoring connection.
+    """
+
+    def __init__(self, client, address: str, robot: SerialRobot, timeout: float = 2.0) -> None:
+        self._r = client
+        self.address = address
+        self.robot = robot
+        self._timeout = float(timeout)
+        self._closed = False
+
+    def read(self) -> ArmState:
+        """The latest joints (rad; velocities zero: the monitoring port carries none by default).
+
+        A lost link or the robot's error status comes back in ``error``.
+        """
+        n = self.robot.n
+        try:
+            connected = self._r.IsConnected()
+            jt = self._r.GetRtTargetJointPos(include_timestamp=True, synchronous_update=False)
+            err = self._r.GetStatusRobot().error_status
+        except Exception as exc:  # noqa: BLE001
+            return ArmState(0.0, np.zeros(n), np.zeros(n), f"robot monitoring {self.address} lost ({exc})")
+        error = None if connected else f"robot monitoring connection {self.address} lost"
+        if error is None and err:
+            error = f"robot {self.address} in error"
+        return ArmState(jt.timestamp * 1e-6, np.array(jt.data[:n], dtype=float) * DEG, np.zeros(n), error)
+
+    def snapshot(self, timeout: float | None = None) -> RobotReading:
+        """Joints, pose, TRF and WRF of the latest cycle (mm, deg), as :meth:`Meca500Arm.snapshot`."""
+        return _reading(self._r, self.address, self._timeout if timeout is None else timeout,
+                        query_frames=False)
+
+    def info(self) -> dict:
+        """Model, firmware and serial as far as the monitoring greeting tells them."""
+        try:
+            ri = self._r.GetRobotInfo()
+            v = ri.version
+            return {"model": f"{ri.model} R{ri.revision}",
+                    "firmware": f"{v.major}.{v.minor}.{v.patch}", "serial": ri.serial or ""}
+        except Exception:  # noqa: BLE001
+            return {}
+
+    def close(self) -> None:
+        """Disconnect (idempotent; never raises)."""
+        if self._closed:
+            return
+        self._closed = True
+        try:
+            self._r.Disconnect()
+        except Exception:  # noqa: BLE001
+            pass
+
+    def __enter__(self) -> Meca500Monitor:
         return self
 
     def __exit__(self, *exc) -> None:

@@ -121,7 +121,8 @@ class Table:
     units : dict of str to str
         Unit each known column was given in, as read from the header.
     extra : mapping of str to list of str
-        Columns the reader does not interpret, as text (split out of the file on first use).
+        Columns the reader does not interpret, as text (split out of the file on first use);
+        :meth:`categories` gives one as its few distinct values and a code per row.
     numbers : dict of str to ndarray, shape (N,)
         The columns named in :func:`read_table`'s ``numbers``, by header, as written in the
         file (no unit conversion; ``nan`` cells are NaN). They stay in :attr:`extra` too.

@@ -22,7 +22,6 @@ from collections.abc import Iterator
 from dataclasses import dataclass
 
 from dentical.backends.base import SpindleState, WrenchSample
-from dentical.errors import InputError
 from dentical.kinematics.robot import SerialRobot
 from dentical.runtime.clock import WallClock
 
@@ -160,19 +159,6 @@ class Rig:
     describe: dict
 
 
-def _split(text: str, default_port: int, option: str) -> tuple[str, int]:
-    host, sep, port = str(text).strip().rpartition(":")
-    if not sep:
-        host, port = port, str(default_port)
-    try:
-        p = int(port)
-    except ValueError:
-        raise InputError(f"{option} {text!r}: port {port!r} is not a number") from None
-    if not host or not 0 < p < 65536:
-        raise InputError(f"{option} {text!r}: expected HOST[:PORT] with a port in 1-65535")
-    return host, p
-
-
 @contextlib.contextmanager
 def open_rig(options: DeviceOptions, robot: SerialRobot, trf_mm_deg, *, rate: float,
              seed: int = 0, connect_timeout: float = 3.0) -> Iterator[Rig]:
@@ -196,10 +182,10 @@ def open_rig(options: DeviceOptions, robot: SerialRobot, trf_mm_deg, *, rate: fl
         A device refuses or does not answer: one line naming it, after closing the others.
     """
     from dentical.backends.meca500 import Meca500Arm
-    from dentical.backends.netft import NetFTSensor
+    from dentical.backends.netft import NetFTSensor, parse_address
 
     clock = WallClock()
-    ft_host, rdt_port = _split(options.ft, 49152, "--ft")
+    ft_host, rdt_port = parse_address(options.ft)
     with contextlib.ExitStack() as stack:
         interval = min(1.0, max(0.001, 1.0 / rate))
         arm = Meca500Arm.connect(options.robot, robot, trf_mm_deg=trf_mm_deg,

@@ -17,6 +17,19 @@ moment it arrives, through the lag and acceleration cap, until the velocity time
 the pose is dentical's FK of the joints under the TRF (and WRF) the fake holds. Only one control
 client is accepted; a second gets ``[3001]`` and is closed.
 
+Joint moves: ``MoveJoints`` (deg) is queued with ``SetCheckpoint`` (answered ``[3030][n]`` when
+the queue reaches it, which is how mecademicpy's ``WaitIdle`` waits) and executed as a smooth
+joint-space profile at ``SetJointVel`` percent of the joint speed limits, tracked through the
+same simulated arm (so an injected error stops it mid-move); ``[2007]`` says end of block when
+the queue is empty and the arm at rest. ``ClearMotion`` and an error empty the queue.
+
+The monitoring port (``monitor_port``; 10001 on a robot): any number of clients, each greeted
+with ``[3000]``, the status ``[2007]``, the WRF ``[2228]`` and TRF ``[2229]`` (event data: sent on
+connection and when they change), then the same cyclic real-time data as the control port at
+the monitoring interval. Commands sent there are ignored, as a robot's monitoring port does:
+mecademicpy's ``Connect(..., monitor_mode=True)`` reads joints and poses this way while another
+client (the MecaPortal) holds the control port.
+
 Test hooks (safe from any thread): :meth:`FakeMeca500.inject_error` (a 3005 motion error),
 :meth:`FakeMeca500.drop` (close the link without a word), :attr:`FakeMeca500.move_times`
 (arrival time of every ``MoveJointsVel``, for the bench's cadence figures), :attr:`commands`.
@@ -56,6 +69,12 @@ DEFAULT_INTERVAL = 1.0 / 60.0
 ALWAYS = (2200, 2201)
 #: optional real-time codes this fake can send
 OPTIONAL = (2202, 2210, 2211, 2212, 2228, 2229)
+#: codes the monitoring port forwards from the control port's replies: status, WRF, TRF
+MONITOR_EVENTS = (2007, 2228, 2229)
+#: a joint move ends when every joint is this close to its target (rad): 0.003°
+MOVE_TOLERANCE = 5e-5
+#: ... or this long (s) after its profile ended, wherever the arm is
+MOVE_GRACE = 2.0
 
 
 class FakeMeca500:
@@ -85,6 +104,9 @@ class FakeMeca500:
         The simulated arm's lag, acceleration and velocity timeout.
     greet : bool
         False: accept connections but never answer (an unresponsive robot).
+    monitor_port : int or None
+        The monitoring port to listen on as well (0: a free one, see :attr:`monitor_port`);
+        None: no monitoring port.
     """
 
     def __init__(self, robot: SerialRobot | None = None, *, host: str = "127.0.0.1", port: int = 0,
@@ -92,7 +114,8 @@ class FakeMeca500:
                  q0_deg: Sequence[float] | None = None,
                  trf: Sequence[float] = (0.0,) * 6, wrf: Sequence[float] = (0.0,) * 6,
                  activated: bool = False, homed: bool = False, home_time: float = 0.0,
-                 arm: ArmParams | None = None, greet: bool = True) -> None:
+                 arm: ArmParams | None = None, greet: bool = True,
+                 monitor_port: int | None = 0) -> None:
         self.robot = robot if robot is not None else meca500_r3()
         self._host, self._port_req = host, port
         self.firmware = firmware
@@ -125,17 +148,33 @@ class FakeMeca500:
         self._pose_cache: tuple | None = None
         self._T_flange_tool = tool_transform_from_settrf(self.trf)
         self._T_wrf_base = np.linalg.inv(tool_transform_from_settrf(self.wrf))
+        self._monitor_req = monitor_port
+        self._mon_listener: socket.socket | None = None
+        self._monitors: list[socket.socket] = []
+        #: queued MoveJoints targets (rad) and checkpoints, in order: ("move", q) / ("checkpoint", n)
+        self._queue: list[tuple[str, object]] = []
+        self._move: _JointMove | None = None
+        self.joint_vel_percent = 25.0  # SetJointVel: a Meca500's default
 
     # --- life cycle --------------------------------------------------------------------------
 
     def start(self) -> FakeMeca500:
-        """Listen and serve in a daemon thread; returns self."""
+        """Listen and serve in a daemon thread; returns self (already serving: nothing more)."""
+        if self._thread is not None:
+            return self
         s = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
         s.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
         s.bind((self._host, self._port_req))
         s.listen(4)
         s.setblocking(False)
         self._listener = s
+        if self._monitor_req is not None:
+            m = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
+            m.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+            m.bind((self._host, self._monitor_req))
+            m.listen(8)
+            m.setblocking(False)
+            self._mon_listener = m
         self._thread = threading.Thread(target=self._serve, name="fake-meca500", daemon=True)
         self._thread.start()
         return self
@@ -162,6 +201,17 @@ class FakeMeca500:
     def address(self) -> str:
         """``host:port``, as ``--robot`` takes it."""
         return f"{self._host}:{self.port}"
+
+    @property
+    def monitor_port(self) -> int | None:
+        """The monitoring port it listens on (None without one)."""
+        return None if self._mon_listener is None else self._mon_listener.getsockname()[1]
+
+    @property
+    def moving(self) -> bool:
+        """True while a MoveJoints is under way or queued."""
+        with self._lock:
+            return self._move is not None or any(k == "move" for k, _ in self._queue)
 
     # --- test hooks --------------------------------------------------------------------------
 
@@ -198,15 +248,32 @@ class FakeMeca500:
     def _serve(self) -> None:
         sel = selectors.DefaultSelector()
         sel.register(self._listener, selectors.EVENT_READ, "listen")
+        if self._mon_listener is not None:
+            sel.register(self._mon_listener, selectors.EVENT_READ, "monitor-listen")
         buf = b""
         next_tick = math.inf
+        next_mon = math.inf
         try:
             while not self._stop.is_set():
                 now = time.perf_counter()
-                timeout = 0.02 if next_tick == math.inf else max(0.0, min(0.02, next_tick - now))
+                due = min(next_tick, next_mon)
+                # a joint move is tracked every 2 ms, as MoveJointsVel streaming would be
+                cap = 0.002 if self._move is not None or self._queue else 0.02
+                timeout = cap if due == math.inf else max(0.0, min(cap, due - now))
                 for key, _ in sel.select(timeout):
+                    if key.data == "monitor-listen":
+                        self._accept_monitor(sel)
+                        if next_mon == math.inf:
+                            next_mon = time.perf_counter() + self.interval
+                        continue
+                    if key.data == "monitor":
+                        self._monitor_readable(sel, key.fileobj)
+                        continue
                     if key.data == "listen":
-                        conn, _ = self._listener.accept()
+                        try:
+                            conn, _ = self._listener.accept()
+                        except BlockingIOError:
+                            continue  # the caller gave up (reset) before we accepted
                         if self._client is not None:
                             self._refuse(conn)
                             continue
@@ -239,6 +306,13 @@ class FakeMeca500:
                     err, self._pending_error = self._pending_error, None
                 if err is not None:
                     self._error(*err)  # with or without a client: the robot is in error
+                self._motion(now)
+                if self._monitors and now >= next_mon:
+                    self._broadcast(*self._cycle_messages(now))
+                    next_mon = next_mon + self.interval if now - next_mon < self.interval \
+                        else now + self.interval
+                elif not self._monitors:
+                    next_mon = math.inf
                 if self._client is None:
                     continue
                 if drop:
@@ -257,8 +331,59 @@ class FakeMeca500:
         finally:
             if self._client is not None:
                 self._hang_up(sel)
+            for m in list(self._monitors):
+                self._drop_monitor(sel, m)
+            if self._mon_listener is not None:
+                self._mon_listener.close()
             sel.close()
             self._listener.close()
+
+    # --- the monitoring port -----------------------------------------------------------------
+
+    def _accept_monitor(self, sel) -> None:
+        try:
+            conn, _ = self._mon_listener.accept()
+        except BlockingIOError:
+            return
+        conn.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
+        sel.register(conn, selectors.EVENT_READ, "monitor")
+        self._monitors.append(conn)
+        ts = self._ts()
+        with self._lock:
+            msgs = [(3000, f"Connected to Meca500 R3 v{self.firmware}"), self._status(),
+                    self._rt(2228, ts), self._rt(2229, ts)]
+        self._send_to(conn, msgs)
+
+    def _monitor_readable(self, sel, conn) -> None:
+        try:
+            data = conn.recv(65536)
+        except OSError:
+            data = b""
+        if not data:
+            self._drop_monitor(sel, conn)
+        # anything a monitoring client sends is ignored, as the robot's monitoring port does
+
+    def _drop_monitor(self, sel, conn) -> None:
+        if conn in self._monitors:
+            self._monitors.remove(conn)
+        try:
+            sel.unregister(conn)
+        except (KeyError, ValueError):
+            pass
+        conn.close()
+
+    def _send_to(self, conn, messages) -> bool:
+        data = "".join(f"[{code}][{text}]\0" for code, text in messages).encode("ascii")
+        try:
+            conn.sendall(data)
+            return True
+        except OSError:
+            return False
+
+    def _broadcast(self, *messages: tuple[int, str]) -> None:
+        """Send to every monitoring client (a dead one is dropped when it reads as closed)."""
+        for m in list(self._monitors):
+            self._send_to(m, messages)
 
     def _refuse(self, conn: socket.socket) -> None:
         """A second control client: [3001], then close (docs/devices.md#connection-and-framing)."""
@@ -281,6 +406,11 @@ class FakeMeca500:
         c.close()
 
     def _send(self, *messages: tuple[int, str]) -> None:
+        if self._monitors:
+            # the monitoring port carries the robot's events too: status, errors, frames
+            events = [m for m in messages if m[0] in MONITOR_EVENTS or 3000 < m[0] < 4000]
+            if events:
+                self._broadcast(*events)
         if self._client is None:
             return
         data = "".join(f"[{code}][{text}]\0" for code, text in messages).encode("ascii")
@@ -304,8 +434,10 @@ class FakeMeca500:
 
     def _status(self) -> tuple[int, str]:
         err = self._arm.error is not None
+        # end of block: the motion queue is done; end of movement: and the arm at rest
+        eob = self._move is None and not self._queue
         moving = any(abs(v) > 1e-9 for v in self._arm.qdot)
-        flags = (self.activated, self.homed, 0, err, self.paused or err, not moving, not moving)
+        flags = (self.activated, self.homed, 0, err, self.paused or err, eob, eob and not moving)
         return 2007, ",".join(str(int(f)) for f in flags)
 
     def _pose(self) -> list[float]:
@@ -333,14 +465,58 @@ class FakeMeca500:
             raise ValueError(code)
         return code, ",".join([str(ts)] + [f"{v:.6f}" for v in vals])
 
-    def _cycle(self, now: float) -> None:
-        """One monitoring cycle: the real-time data, then the cycle end (2230)."""
+    def _cycle_messages(self, now: float) -> list[tuple[int, str]]:
+        """One monitoring cycle's messages: the real-time data, then the cycle end (2230)."""
         ts = self._ts(now)
         with self._lock:
             msgs = [self._rt(c, ts) for c in ALWAYS]
             msgs += [self._rt(c, ts) for c in OPTIONAL if c in self.enabled_rt]
         msgs.append((2230, str(ts)))
-        self._send(*msgs)
+        return msgs
+
+    def _cycle(self, now: float) -> None:
+        """One monitoring cycle on the control port."""
+        msgs = self._cycle_messages(now)
+        if self._client is None:
+            return
+        data = "".join(f"[{code}][{text}]\0" for code, text in msgs).encode("ascii")
+        try:
+            self._client.sendall(data)
+        except OSError:
+            pass
+
+    # --- joint moves -------------------------------------------------------------------------
+
+    def _motion(self, now: float) -> None:
+        """Run the motion queue: start the next move, track the current one, pass checkpoints."""
+        reached: list[tuple[int, str]] = []
+        finished = False
+        with self._lock:
+            if self._arm.error is not None:
+                # an error aborts the motion; mecademicpy drops its checkpoints on the status
+                self._queue.clear()
+                self._move = None
+                return
+            if self._move is not None:
+                qdot, done = self._move.command(now, self._arm.q, self._arm.params.tau)
+                if done:
+                    self._move, finished = None, True
+                    self._arm.command([0.0] * self.robot.n, now - self._t0)
+                else:
+                    self._arm.command(qdot, now - self._t0)
+            while self._move is None and self._queue and not self.paused:
+                kind, val = self._queue.pop(0)
+                if kind == "checkpoint":
+                    reached.append((3030, str(val)))
+                else:
+                    self._move = _JointMove(self._arm.q, np.asarray(val, dtype=float), now,
+                                            self.robot, self.joint_vel_percent / 100.0,
+                                            self._arm.params.accel_max)
+                    reached.append(self._status())
+            if (reached or finished) and self._move is None and not self._queue:
+                reached.append(self._status())
+        if reached:
+            self._send(*reached)
 
     def _error(self, code: int, message: str) -> None:
         with self._lock:
@@ -431,6 +607,8 @@ class FakeMeca500:
     def _cmd_clearmotion(self, args):
         with self._lock:
             # the queue is emptied and the arm brakes; the robot stays paused until ResumeMotion
+            self._queue.clear()
+            self._move = None
             self._arm.command([0.0] * self.robot.n, self._t_arm - self._t0)
             self.paused = True
             self._send((2044, "The motion was cleared."), self._status())
@@ -454,12 +632,16 @@ class FakeMeca500:
         with self._lock:
             self.trf = trf
             self._T_flange_tool = tool_transform_from_settrf(trf)
+            ev = self._rt(2229, self._ts())
+        self._broadcast(ev)
 
     def _cmd_setwrf(self, args):
         wrf = self._six(args)
         with self._lock:
             self.wrf = wrf
             self._T_wrf_base = np.linalg.inv(tool_transform_from_settrf(wrf))
+            ev = self._rt(2228, self._ts())
+        self._broadcast(ev)
 
     def _cmd_setveltimeout(self, args):
         t = float(args[0])
@@ -496,6 +678,35 @@ class FakeMeca500:
                 self._advance(t)  # the command acts from its arrival on
                 self._arm.command([v * DEG for v in qdot], t - self._t0)
 
+    def _cmd_movejoints(self, args):
+        q = self._six(args)
+        with self._lock:
+            if not self.activated:
+                self._send((1005, "Motors are not activated."))
+                return
+            if not self.homed:
+                self._send((1006, "Homing has not been performed."))
+                return
+            if self._arm.error is not None:
+                self._send((1011, "The robot is in error."))
+                return
+            qr = np.asarray(q) * DEG
+            lo, hi = np.asarray(self.robot.lower), np.asarray(self.robot.upper)
+            if np.any(qr < lo - 1e-9) or np.any(qr > hi + 1e-9):
+                raise ValueError(q)  # an argument error [1003], as the robot refuses it
+            self._queue.append(("move", qr))
+
+    def _cmd_setcheckpoint(self, args):
+        n = int(float(args[0]))
+        with self._lock:
+            self._queue.append(("checkpoint", n))
+
+    def _cmd_setjointvel(self, args):
+        p = float(args[0])
+        if not 0.001 <= p <= 100.0:
+            raise ValueError(p)
+        self.joint_vel_percent = p
+
     def _get_rt(self, code: int) -> None:
         with self._lock:
             self._send(self._rt(code, self._ts()))
@@ -530,18 +741,55 @@ class FakeMeca500:
             self._send((2027, ",".join(f"{v:.6f}" for v in self._pose())))
 
 
+class _JointMove:
+    """One MoveJoints: a cosine joint-space profile, all joints arriving together.
+
+    The duration keeps every joint under ``fraction`` of its speed limit and its acceleration
+    cap; :meth:`command` gives the velocity that makes the lagging simulated arm
+    follow it (feed-forward, the lag's compensation, and a proportional correction). The
+    profile uses 80 % of the acceleration cap, leaving the correction room to act.
+    """
+
+    def __init__(self, q0: np.ndarray, q1: np.ndarray, t0: float, robot: SerialRobot,
+                 fraction: float, accel_max) -> None:
+        self.q0, self.dq, self.t0 = np.asarray(q0, float), np.asarray(q1, float) - q0, t0
+        self.q1 = np.asarray(q1, float)
+        vmax = np.where(np.isfinite(robot.vmax), robot.vmax, 1.0) * max(fraction, 1e-5)
+        amax = np.broadcast_to(np.asarray(accel_max, float), self.dq.shape) * 0.8
+        d = np.abs(self.dq)
+        # cosine profile: peak speed π·d/(2T), peak acceleration π²·d/(2T²)
+        self.T = float(max(np.max(math.pi * d / (2.0 * vmax)),
+                           np.max(math.pi * np.sqrt(d / (2.0 * amax))), 1e-3))
+
+    def command(self, now: float, q: np.ndarray, tau: float) -> tuple[list[float], bool]:
+        """Velocity (rad/s) at ``now``, and whether the move is over."""
+        s = min(max((now - self.t0) / self.T, 0.0), 1.0)
+        w = math.pi / self.T
+        q_ref = self.q0 + self.dq * (0.5 - 0.5 * math.cos(math.pi * s))
+        v_ff = self.dq * 0.5 * w * math.sin(math.pi * s) if s < 1.0 else 0.0 * self.dq
+        a_ff = self.dq * 0.5 * w * w * math.cos(math.pi * s) if s < 1.0 else 0.0 * self.dq
+        err = q_ref - q
+        if s >= 1.0 and (np.max(np.abs(self.q1 - q)) < MOVE_TOLERANCE
+                         or now - self.t0 > self.T + MOVE_GRACE):
+            return [0.0] * len(q), True
+        gain = 1.0 / (4.0 * tau) if tau > 0 else 50.0
+        return (v_ff + tau * a_ff + gain * err).tolist(), False
+
+
 def main(argv: Sequence[str] | None = None) -> None:
-    """``python -m dentical.backends.fakes.meca500 [--host H] [--port P]``: serve until Ctrl-C."""
+    """``python -m dentical.backends.fakes.meca500 [--host H] [--port P] [--monitor-port M]``."""
     import argparse
 
     ap = argparse.ArgumentParser(description="A fake Meca500 R3 (firmware 9) for rehearsals.")
     ap.add_argument("--host", default="127.0.0.1")
     ap.add_argument("--port", type=int, default=10000)
+    ap.add_argument("--monitor-port", type=int, default=10001)
     ap.add_argument("--trf", default="0,0,0,0,0,0", help="TRF it starts with (mm, deg)")
     ns = ap.parse_args(argv)
     trf = [float(v) for v in ns.trf.split(",")]
-    with FakeMeca500(host=ns.host, port=ns.port, trf=trf) as fake:
-        print(f"fake Meca500 listening on {fake.address} (Ctrl-C stops it)", flush=True)
+    with FakeMeca500(host=ns.host, port=ns.port, trf=trf, monitor_port=ns.monitor_port) as fake:
+        print(f"fake Meca500 listening on {fake.address}, monitoring port {fake.monitor_port} "
+              "(Ctrl-C stops it)", flush=True)
         try:
             while True:
                 time.sleep(3600)

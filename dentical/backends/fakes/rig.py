@@ -65,8 +65,10 @@ class FakeRig:
         return w.tolist()
 
     def start(self) -> FakeRig:
-        self._stack.enter_context(self.arm.start())
-        self._stack.enter_context(self.ft.start())
+        # the fakes are context managers that start on entry: start() here as well would start
+        # each twice (two server threads on one fake)
+        self._stack.enter_context(self.arm)
+        self._stack.enter_context(self.ft)
         return self
 
     def close(self) -> None:

@@ -1,0 +1,146 @@
+"""``dentical run`` on the rig, against the protocol-level fakes: happy path and every fault.
+
+The fakes run in this process; the run itself in a subprocess (its own interpreter, as on the
+rig), except where the spindle's virtual CAN bus must be shared (in-process).
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import subprocess
+import sys
+import threading
+
+import pytest
+
+from dentical.backends.fakes.rig import FakeRig
+
+PROFILE = "data/sample_drag/dentibot.toml"
+ROOT = __import__("pathlib").Path(__file__).resolve().parents[2]
+
+
+@pytest.fixture
+def rig():
+    with FakeRig() as r:
+        yield r
+
+
+def _run(rig, tmp_path, *args, after=None, duration="1.5"):
+    """Run ``dentical run`` on the fake rig in a subprocess; ``after`` = (s, hook) injects."""
+    log = tmp_path / "run.csv"
+    cmd = [sys.executable, "-m", "dentical", "run", *rig.run_options(), "--profile", PROFILE,
+           "--duration", duration, "--yes", "--json", "--log", str(log), *args]
+    timer = threading.Timer(after[0], after[1]) if after else None
+    if timer:
+        timer.start()
+    try:
+        r = subprocess.run(cmd, capture_output=True, text=True, cwd=ROOT, timeout=60)
+    finally:
+        if timer:
+            timer.cancel()
+    doc = json.loads(r.stdout) if r.stdout.strip() else None
+    rows = list(csv.DictReader(log.open())) if log.exists() else []
+    return r, doc, rows
+
+
+def test_a_drag_on_the_rig_runs_and_keeps_time(rig, tmp_path):
+    r, doc, rows = _run(rig, tmp_path, "--spindle", "sim")
+    assert r.returncode == 0, r.stderr
+    assert doc["stop_reason"] == "completed" and doc["rate_hz"] == 500.0
+    assert set(doc["devices"]) == {"robot", "ft", "spindle"} and doc["sensor_lost"] == 0
+    assert doc["timing"]["median_ms"] < 1.0
+    # the whole run logged, tick by tick (a late tick is not made up: fewer under load), and
+    # the arm was commanded every tick
+    assert 600 <= len(rows) <= 751 and rows[-1]["safety"] == "ok"
+    assert len(rig.arm.move_times) >= len(rows) - 5
+
+
+@pytest.mark.parametrize("fault, reason, words", [
+    ("drop", "robot", "robot connection"),
+    ("error", "robot", "3005"),
+    ("stall", "sensor", "old"),
+    ("gap", "sensor", "sequence gap"),
+])
+def test_each_fault_ends_in_a_safe_stop_with_an_intact_log(rig, tmp_path, fault, reason, words):
+    hooks = {"drop": rig.arm.drop, "error": rig.arm.inject_error, "stall": rig.ft.stall,
+             "gap": lambda: rig.ft.drop(12)}
+    r, doc, rows = _run(rig, tmp_path, "--spindle", "sim", after=(0.8, hooks[fault]),
+                        duration="4")
+    assert r.returncode == 3, r.stderr
+    assert doc["stop_reason"] == reason and words in doc["detail"], doc["detail"]
+    assert doc["sim_seconds"] < 3.5  # stopped, not run out
+    # the log is whole: a header, every tick up to the stop, the stop itself logged last
+    assert rows and rows[-1]["safety"] == f"stop:{reason}"
+    assert all(row["t_s"] for row in rows)
+
+
+def test_nothing_moves_without_confirmation(rig, tmp_path):
+    cmd = [sys.executable, "-m", "dentical", "run", *rig.run_options(), "--profile", PROFILE,
+           "--spindle", "sim", "--duration", "1"]
+    r = subprocess.run(cmd, input="n\n", capture_output=True, text=True, cwd=ROOT, timeout=60)
+    assert r.returncode != 0 and "Start?" in r.stderr
+    # at most the zero-velocity commands of the stop on the way out: nothing moved
+    moves = [c for c in rig.arm.commands if c.lower().startswith("movejointsvel")]
+    assert all(float(v) == 0.0 for c in moves for v in c[c.index("(") + 1:-1].split(","))
+    assert rig.arm.joints_deg.tolist() == pytest.approx([0.0, 10.0, 10.0, 0.0, 70.0, 0.0])
+
+
+@pytest.mark.parametrize("args, words", [
+    (["--sim", "--robot", "127.0.0.1"], "--sim runs without hardware"),
+    (["--robot", "127.0.0.1"], "both --robot"),
+    (["--robot", "127.0.0.1", "--ft", "127.0.0.1", "--mode", "drill"], "--spindle"),
+    (["--robot", "127.0.0.1", "--ft", "127.0.0.1", "--inject", "force-spike"], "--sim runs only"),
+    (["--robot", "127.0.0.1", "--ft", "127.0.0.1"], "--profile"),
+])
+def test_rig_options_are_refused_in_one_line(run, one_line_error, args, words):
+    one_line_error(run("run", *args), words)
+
+
+def test_a_profile_without_gravity_is_refused(run, one_line_error, tmp_path):
+    p = tmp_path / "axis.toml"
+    p.write_text("[axis]\nsettrf = [79.9, 0.1, 77.9, 3.0, -4.0, 0.0]\n")
+    one_line_error(run("run", "--robot", "127.0.0.1", "--ft", "127.0.0.1", "--profile", p),
+                   "[gravity]")
+
+
+def test_a_missing_robot_fails_fast(one_line_error, tmp_path):
+    import socket
+    import time
+
+    s = socket.socket()
+    s.bind(("127.0.0.1", 0))
+    port = s.getsockname()[1]
+    s.close()  # a port nobody listens on
+    cmd = [sys.executable, "-m", "dentical", "run", "--robot", f"127.0.0.1:{port}", "--ft",
+           "127.0.0.1", "--profile", PROFILE, "--yes"]
+    t0 = time.perf_counter()
+    r = subprocess.run(cmd, capture_output=True, text=True, cwd=ROOT, timeout=60)
+    assert time.perf_counter() - t0 < 5.0
+    assert r.returncode == 3 and r.stderr.count("\n") == 1 and "127.0.0.1" in r.stderr, r.stderr
+
+
+def test_a_spindle_fault_stops_the_drill(tmp_path):
+    """In-process: the fake drive and the run share python-can's virtual bus."""
+    from click.testing import CliRunner
+
+    from dentical.backends.fakes.cia402 import FakeCia402Drive
+    from dentical.cli import cli
+
+    log = tmp_path / "run.csv"
+    with FakeRig() as rig, FakeCia402Drive("run-test", 3) as drive:
+        timer = threading.Timer(1.0, lambda: drive.fault(0x2310))
+        timer.start()
+        try:
+            r = CliRunner().invoke(cli, ["run", *rig.run_options(), "--spindle",
+                                         "can:virtual:run-test:3", "--mode", "drill",
+                                         "--profile", PROFILE, "--duration", "4", "--yes",
+                                         "--json", "--log", str(log)])
+        finally:
+            timer.cancel()
+    assert r.exit_code == 3, r.output
+    doc = json.loads(r.stdout)
+    assert doc["stop_reason"] in ("spindle", "sensor"), doc["detail"]  # sensor: GIL-starved
+    if doc["stop_reason"] == "spindle":
+        assert "spindle" in doc["detail"]
+    assert list(csv.DictReader(log.open()))[-1]["safety"].startswith("stop:")
