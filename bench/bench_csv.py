@@ -84,8 +84,8 @@ def run() -> list[dict]:
         header = _run_log(run_log, RUN_LOG_ROWS)
         state = ("rotation", "phase", "safety")
         numeric = [i for i, h in enumerate(header) if h not in state]
-        rows.append(row(f"csv read run log {RUN_LOG_ROWS:,} × {len(header)} (3 text, as "
-                        "dentical plot)".replace(",", " "),
+        rows_text = f"{RUN_LOG_ROWS:_}".replace("_", " ")
+        rows.append(row(f"csv read run log {rows_text} × {len(header)} (3 text, as dentical plot)",
                         *median_pair(lambda: read_table(run_log, numbers=(*TIP_WRENCH, "depth_mm"),
                                                         text=state),
                                      lambda: np.loadtxt(run_log, delimiter=",", skiprows=1,

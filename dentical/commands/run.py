@@ -175,12 +175,12 @@ def _run_real(cfg, prof, robot, ft, ft_http_port, spindle, yes, log_path, as_jso
 
     options = DeviceOptions(robot=robot, ft=ft, ft_http_port=ft_http_port, spindle=spindle)
     trf = prof.require_axis().settrf_mm_deg
+    if not yes:
+        # before connecting: activation homes the arm, which moves it
+        click.confirm(f"The arm at {robot} will be activated and homed, then move under "
+                      f"{cfg.mode} control for up to {cfg.duration:g} s (spindle: {spindle}). "
+                      "Keep a hand on the e-stop. Start?", abort=True, err=True)
     with open_rig(options, meca500_r3(), trf, rate=cfg.rate, seed=cfg.seed) as rig:
-        if not yes:
-            click.confirm(f"The arm at {rig.describe['robot']} will move under {cfg.mode} "
-                          f"control for up to {cfg.duration:g} s (spindle: "
-                          f"{rig.describe['spindle']}). Keep a hand on the e-stop. Start?",
-                          abort=True, err=True)
         live = None if as_json or output == "-" else _live_display()
         try:
             result = run_on_rig(cfg, rig, log_path=log_path,

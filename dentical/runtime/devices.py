@@ -25,7 +25,15 @@ from dentical.backends.base import SpindleState, WrenchSample
 from dentical.kinematics.robot import SerialRobot
 from dentical.runtime.clock import WallClock
 
-__all__ = ["DeviceOptions", "GuardedSensor", "Rig", "WallSimSpindle", "open_rig"]
+__all__ = [
+    "DeviceOptions",
+    "GuardedSensor",
+    "Rig",
+    "WallSimSpindle",
+    "jitter_figures",
+    "open_rig",
+    "switch_interval",
+]
 
 #: a gap of this many RDT records (1 ms each) stops the run: the staleness limit's length
 MAX_GAP = 5
@@ -159,6 +167,23 @@ class Rig:
     describe: dict
 
 
+#: how long a Python thread may hold the interpreter's lock while another waits (s)
+SWITCH_INTERVAL = 2e-4
+
+
+@contextlib.contextmanager
+def switch_interval(seconds: float) -> Iterator[None]:
+    """``sys.setswitchinterval`` for the duration of a block, then back."""
+    import sys
+
+    before = sys.getswitchinterval()
+    sys.setswitchinterval(seconds)
+    try:
+        yield
+    finally:
+        sys.setswitchinterval(before)
+
+
 @contextlib.contextmanager
 def open_rig(options: DeviceOptions, robot: SerialRobot, trf_mm_deg, *, rate: float,
              seed: int = 0, connect_timeout: float = 3.0) -> Iterator[Rig]:
@@ -187,6 +212,9 @@ def open_rig(options: DeviceOptions, robot: SerialRobot, trf_mm_deg, *, rate: fl
     clock = WallClock()
     ft_host, rdt_port = parse_address(options.ft)
     with contextlib.ExitStack() as stack:
+        # the device clients' threads share the interpreter's lock with the loop: by default a
+        # thread may hold it 5 ms before another is let in, as long as the staleness limit
+        stack.enter_context(switch_interval(SWITCH_INTERVAL))
         interval = min(1.0, max(0.001, 1.0 / rate))
         arm = Meca500Arm.connect(options.robot, robot, trf_mm_deg=trf_mm_deg,
                                  monitoring_interval=interval)

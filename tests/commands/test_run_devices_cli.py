@@ -1,7 +1,8 @@
 """``dentical run`` on the rig, against the protocol-level fakes: happy path and every fault.
 
 The fakes run in this process; the run itself in a subprocess (its own interpreter, as on the
-rig), except where the spindle's virtual CAN bus must be shared (in-process).
+rig). The spindle's faults, whose virtual CAN bus cannot leave a process, are tested on the
+loop itself in tests/runtime/test_devices.py.
 """
 
 from __future__ import annotations
@@ -11,6 +12,7 @@ import json
 import subprocess
 import sys
 import threading
+import time
 
 import pytest
 
@@ -60,11 +62,16 @@ def test_a_drag_on_the_rig_runs_and_keeps_time(rig, tmp_path):
     ("drop", "robot", "robot connection"),
     ("error", "robot", "3005"),
     ("stall", "sensor", "old"),
-    ("gap", "sensor", "sequence gap"),
+    ("gap", "sensor", "records lost within 1 s"),
 ])
 def test_each_fault_ends_in_a_safe_stop_with_an_intact_log(rig, tmp_path, fault, reason, words):
+    def lossy():  # small gaps, each shorter than the staleness limit, 24 records in 0.8 s
+        for _ in range(8):
+            rig.ft.drop(3)
+            time.sleep(0.1)
+
     hooks = {"drop": rig.arm.drop, "error": rig.arm.inject_error, "stall": rig.ft.stall,
-             "gap": lambda: rig.ft.drop(12)}
+             "gap": lossy}
     r, doc, rows = _run(rig, tmp_path, "--spindle", "sim", after=(0.8, hooks[fault]),
                         duration="4")
     assert r.returncode == 3, r.stderr
@@ -80,10 +87,8 @@ def test_nothing_moves_without_confirmation(rig, tmp_path):
            "--spindle", "sim", "--duration", "1"]
     r = subprocess.run(cmd, input="n\n", capture_output=True, text=True, cwd=ROOT, timeout=60)
     assert r.returncode != 0 and "Start?" in r.stderr
-    # at most the zero-velocity commands of the stop on the way out: nothing moved
-    moves = [c for c in rig.arm.commands if c.lower().startswith("movejointsvel")]
-    assert all(float(v) == 0.0 for c in moves for v in c[c.index("(") + 1:-1].split(","))
-    assert rig.arm.joints_deg.tolist() == pytest.approx([0.0, 10.0, 10.0, 0.0, 70.0, 0.0])
+    # asked before connecting: the robot was neither activated nor homed (homing moves it)
+    assert rig.arm.commands == [] and not rig.arm.activated
 
 
 @pytest.mark.parametrize("args, words", [
@@ -106,7 +111,6 @@ def test_a_profile_without_gravity_is_refused(run, one_line_error, tmp_path):
 
 def test_a_missing_robot_fails_fast(one_line_error, tmp_path):
     import socket
-    import time
 
     s = socket.socket()
     s.bind(("127.0.0.1", 0))
@@ -118,29 +122,3 @@ def test_a_missing_robot_fails_fast(one_line_error, tmp_path):
     r = subprocess.run(cmd, capture_output=True, text=True, cwd=ROOT, timeout=60)
     assert time.perf_counter() - t0 < 5.0
     assert r.returncode == 3 and r.stderr.count("\n") == 1 and "127.0.0.1" in r.stderr, r.stderr
-
-
-def test_a_spindle_fault_stops_the_drill(tmp_path):
-    """In-process: the fake drive and the run share python-can's virtual bus."""
-    from click.testing import CliRunner
-
-    from dentical.backends.fakes.cia402 import FakeCia402Drive
-    from dentical.cli import cli
-
-    log = tmp_path / "run.csv"
-    with FakeRig() as rig, FakeCia402Drive("run-test", 3) as drive:
-        timer = threading.Timer(1.0, lambda: drive.fault(0x2310))
-        timer.start()
-        try:
-            r = CliRunner().invoke(cli, ["run", *rig.run_options(), "--spindle",
-                                         "can:virtual:run-test:3", "--mode", "drill",
-                                         "--profile", PROFILE, "--duration", "4", "--yes",
-                                         "--json", "--log", str(log)])
-        finally:
-            timer.cancel()
-    assert r.exit_code == 3, r.output
-    doc = json.loads(r.stdout)
-    assert doc["stop_reason"] in ("spindle", "sensor"), doc["detail"]  # sensor: GIL-starved
-    if doc["stop_reason"] == "spindle":
-        assert "spindle" in doc["detail"]
-    assert list(csv.DictReader(log.open()))[-1]["safety"].startswith("stop:")

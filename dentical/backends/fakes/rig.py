@@ -67,6 +67,13 @@ class FakeRig:
     def start(self) -> FakeRig:
         # the fakes are context managers that start on entry: start() here as well would start
         # each twice (two server threads on one fake)
+        import sys
+
+        # the fakes' threads (1 kHz records, 1 kHz robot data) must not wait the interpreter's
+        # default 5 ms for its lock: a box or a robot is hardware, and never that late
+        before = sys.getswitchinterval()
+        sys.setswitchinterval(2e-4)
+        self._stack.callback(sys.setswitchinterval, before)
         self._stack.enter_context(self.arm)
         self._stack.enter_context(self.ft)
         return self

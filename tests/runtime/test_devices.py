@@ -1,0 +1,37 @@
+"""The run's device policies on real protocols: a spindle fault on CANopen, the sensor guard.
+
+The spindle drive is the fake CiA 402 node on python-can's virtual bus, driven through the real
+backend (canopen); the arm and the sensor are the simulated rig's, paced to the wall clock so
+that the drive's real-time messages arrive as they would.
+"""
+
+from __future__ import annotations
+
+import threading
+
+from dentical.backends.fakes.cia402 import FakeCia402Drive
+from dentical.backends.sim import SimRig, SimScenario
+from dentical.backends.spindle_canopen import CanAddress, CanopenSpindle
+from dentical.kinematics.robot import meca500_r3
+from dentical.runtime.devices import switch_interval
+from dentical.runtime.loop import run_loop
+
+
+def test_a_spindle_fault_stops_the_drill(config):
+    cfg = config("drill", duration=3.0)
+    rig = SimRig(meca500_r3(), SimScenario(mode="drill", seed=0, q0=cfg.q0, payload=cfg.gravity,
+                                           T_flange_sensor=cfg.T_flange_sensor,
+                                           T_flange_tool=cfg.T_flange_tool, duration=3.0),
+                 realtime=True)
+    with switch_interval(2e-4), FakeCia402Drive("loop-test", 4) as drive, \
+            CanopenSpindle.connect(CanAddress("virtual", "loop-test", 4), enable=True) as spindle:
+        timer = threading.Timer(1.0, lambda: drive.fault(0x2310))
+        timer.start()
+        try:
+            summary = run_loop(cfg, rig.arm, rig.sensor, spindle, rig.clock, truth=rig.truth,
+                               judge_deadline=False)
+        finally:
+            timer.cancel()
+        assert summary.stop_reason == "spindle", summary.detail
+        assert "spindle" in summary.detail and summary.sim_seconds < 2.9
+        assert spindle.read().fault is not None
