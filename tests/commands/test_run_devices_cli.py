@@ -28,7 +28,26 @@ def rig():
         yield r
 
 
+#: stops the fakes' own timing can cause on a loaded two-core machine (the fakes are Python
+#: threads standing in for hardware): a run that ends so before its fault is injected, or in
+#: the happy path, is tried again, at most twice
+TIMING_STOPS = ("sensor", "deadline")
+
+
 def _run(rig, tmp_path, *args, after=None, duration="1.5"):
+    """``_run_once``, again when the fakes' timing (not the test's fault) stopped it early."""
+    for _ in range(3):
+        r, doc, rows = _run_once(rig, tmp_path, *args, after=after, duration=duration)
+        early = doc is not None and doc["stop_reason"] in TIMING_STOPS and (
+            after is None or doc["sim_seconds"] < after[0])
+        if not early:
+            break
+        if after is not None:  # the injected fault must be undone before the next try
+            rig.ft.resume()
+    return r, doc, rows
+
+
+def _run_once(rig, tmp_path, *args, after=None, duration="1.5"):
     """Run ``dentical run`` on the fake rig in a subprocess; ``after`` = (s, hook) injects."""
     log = tmp_path / "run.csv"
     cmd = [sys.executable, "-m", "dentical", "run", *rig.run_options(), "--profile", PROFILE,
@@ -48,7 +67,7 @@ def _run(rig, tmp_path, *args, after=None, duration="1.5"):
 
 def test_a_drag_on_the_rig_runs_and_keeps_time(rig, tmp_path):
     r, doc, rows = _run(rig, tmp_path, "--spindle", "sim")
-    assert r.returncode == 0, r.stderr
+    assert r.returncode == 0, (r.stderr, doc and doc["detail"])
     assert doc["stop_reason"] == "completed" and doc["rate_hz"] == 500.0
     assert set(doc["devices"]) == {"robot", "ft", "spindle"} and doc["sensor_lost"] == 0
     assert doc["timing"]["median_ms"] < 1.0

@@ -265,6 +265,9 @@ class FakeNetFT:
             self._wake.set()
 
     def _send_loop(self) -> None:
+        from dentical.backends.fakes import hardware_priority
+
+        hardware_priority()  # a box streams on time whatever the PC does
         period = 1.0 / self.rate_hz
         deadline = time.perf_counter()
         while not self._closed.is_set():

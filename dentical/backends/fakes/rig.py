@@ -52,14 +52,18 @@ class FakeRig:
         self.push = push
         self.arm = FakeMeca500(self.robot, q0_deg=START_DEG)
         self._kin = PinocchioKinematics(self.robot)
+        self._q_last: tuple | None = None
+        self._w_last = np.zeros(6)
         self.ft = FakeNetFT(self._wrench, rate_hz=rate_hz, noise=(noise,) * 3 + (noise / 50,) * 3,
                             seed=seed)
         self._stack = contextlib.ExitStack()
 
     def _wrench(self, t: float) -> Sequence[float]:
-        q = np.radians(self.arm.joints_deg)
-        R_BS = self._kin.fk(q, "flange")[:3, :3]
-        w = gravity_wrench(R_BS, self.payload)
+        q = tuple(self.arm.joints_deg.tolist())
+        if q != self._q_last:  # the arm moves every 2 ms, the box sends every 1 ms
+            R_BS = self._kin.fk(np.radians(q), "flange")[:3, :3]
+            self._q_last, self._w_last = q, gravity_wrench(R_BS, self.payload)
+        w = self._w_last
         if self.push is not None:
             w = w + np.asarray(self.push(t), dtype=float)
         return w.tolist()
