@@ -98,3 +98,5 @@ step "Chapter 6 in simulation: auto-reverse against the bare motor on the same c
 dentical experiment repetitive --trials 4 --profile out/dentibot.toml --plot out/repetitive.png
 step "Chapter 6: drag tracking over a small grid of M and B"
 dentical experiment admittance --mass 2,5 --damping 50,100 --trials 1 --duration 5 --plot out/admittance.png
+step "The real rig's commands, rehearsed against protocol-level fakes of the Meca500 and the Net F/T"
+python3 scripts/rehearse.py out/dentibot.toml || echo "(a stop against the fakes: see docs/hardware.md#timing)"

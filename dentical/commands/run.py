@@ -268,8 +268,9 @@ def _render(doc: dict) -> None:
                      *((k, str(v)) for k, v in doc["devices"].items()),
                      ("F/T records lost", str(doc["sensor_lost"]))]
     if doc["mode"] == "drag":
-        rows += [("tracking error RMS", f"{fmt(doc['tracking_rms_mm'], 2)} mm"),
-                 ("largest contact force", f"{fmt(doc['max_force_N'], 2)} N"),
+        if not doc.get("devices"):  # the tracking error needs the simulated hand's target
+            rows.append(("tracking error RMS", f"{fmt(doc['tracking_rms_mm'], 2)} mm"))
+        rows += [("largest contact force", f"{fmt(doc['max_force_N'], 2)} N"),
                  ("tip path length", f"{fmt(doc['path_length_mm'], 1)} mm")]
     else:
         ttl = doc["time_to_length_s"]
@@ -293,6 +294,7 @@ def _render(doc: dict) -> None:
                                          "(Miner's sum; fracture at 1)")]
     colour = "green" if doc["stop_reason"] == "completed" else "red"
     c = console()
-    c.print(make_table(f"dentical run --sim --mode {doc['mode']} (seed {doc['seed']})",
+    where = "on the rig" if doc.get("devices") else f"--sim (seed {doc['seed']})"
+    c.print(make_table(f"dentical run --mode {doc['mode']} {where}",
                        ("", "value"), rows))
     c.print(f"[{colour}]{doc['stop_reason']}[/{colour}]")

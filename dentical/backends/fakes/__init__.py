@@ -22,3 +22,14 @@ def hardware_priority() -> bool:
     except (AttributeError, OSError):
         return False
     return True
+
+
+def wait_for_ctrl_c() -> None:
+    """Block until Ctrl-C: a fake's ``python -m`` entry point serving a person's rehearsal."""
+    import time
+
+    try:
+        while True:
+            time.sleep(1.0)
+    except KeyboardInterrupt:
+        pass

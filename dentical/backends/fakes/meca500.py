@@ -790,11 +790,9 @@ def main(argv: Sequence[str] | None = None) -> None:
     with FakeMeca500(host=ns.host, port=ns.port, trf=trf, monitor_port=ns.monitor_port) as fake:
         print(f"fake Meca500 listening on {fake.address}, monitoring port {fake.monitor_port} "
               "(Ctrl-C stops it)", flush=True)
-        try:
-            while True:
-                time.sleep(3600)
-        except KeyboardInterrupt:
-            pass
+        from dentical.backends.fakes import wait_for_ctrl_c
+
+        wait_for_ctrl_c()
 
 
 if __name__ == "__main__":  # pragma: no cover

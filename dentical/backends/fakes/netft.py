@@ -345,11 +345,9 @@ def main(argv: Sequence[str] | None = None) -> None:
         print(f"fake Net F/T: RDT udp://{fake.address}, calibration "
               f"http://{fake.host}:{fake.http_port}/netftapi2.xml (Ctrl-C stops)")
         print(f"try: dentical ft read --ft {fake.address} --ft-http-port {fake.http_port}")
-        try:
-            while True:
-                time.sleep(1.0)
-        except KeyboardInterrupt:
-            pass
+        from dentical.backends.fakes import wait_for_ctrl_c
+
+        wait_for_ctrl_c()
 
 
 if __name__ == "__main__":  # pragma: no cover

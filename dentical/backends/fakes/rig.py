@@ -98,11 +98,10 @@ class FakeRig:
 
 
 if __name__ == "__main__":  # pragma: no cover - a person's rehearsal
-    import time
+    from dentical.backends.fakes import wait_for_ctrl_c
 
     with FakeRig() as rig:
         print("fake rig running; Ctrl-C stops it")
         print("  dentical run " + " ".join(rig.run_options()) + " --spindle sim --profile P ...")
-        with contextlib.suppress(KeyboardInterrupt):
-            while True:
-                time.sleep(1.0)
+        print(f"  dentical robot check --robot {rig.arm.address}")
+        wait_for_ctrl_c()
