@@ -49,6 +49,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from dentical.backends.address import split_address
 from dentical.backends.base import ArmState
 from dentical.errors import DenticalError, DeviceError, InputError
 from dentical.io.units import DEG, MM
@@ -111,17 +112,7 @@ def parse_address(text: str) -> tuple[str, int]:
     InputError
         A malformed address or port, or a host name that does not resolve.
     """
-    host, sep, port_s = str(text).strip().rpartition(":")
-    if not sep:
-        host, port_s = port_s, str(DEFAULT_PORT)
-    if not host:
-        raise InputError(f"--robot {text!r}: expected HOST[:PORT], e.g. 192.168.0.100")
-    try:
-        port = int(port_s)
-    except ValueError:
-        raise InputError(f"--robot {text!r}: port {port_s!r} is not a number") from None
-    if not 0 < port < 65536:
-        raise InputError(f"--robot {text!r}: port {port} is outside 1-65535")
+    host, port = split_address(str(text), DEFAULT_PORT, "--robot")
     try:
         # mecademicpy wants an IP address; resolve a host name here
         ip = socket.getaddrinfo(host, port, socket.AF_INET, socket.SOCK_STREAM)[0][4][0]

@@ -60,6 +60,7 @@ from typing import Any
 
 import numpy as np
 
+from dentical.backends.address import split_address
 from dentical.backends.base import WrenchSample
 from dentical.errors import DenticalError, DeviceError, InputError
 
@@ -106,30 +107,14 @@ def _pynetft():
 
 
 def parse_address(text: str, default_port: int = DEFAULT_RDT_PORT, option: str = "--ft") -> tuple[str, int]:
-    """Split ``HOST[:PORT]`` (``[v6]:PORT`` for IPv6) into host and port.
+    """Split ``HOST[:PORT]`` (``[v6]:PORT`` for IPv6) into host and port (the RDT port by default).
 
     Raises
     ------
     InputError
         An empty host or a port that is not 1..65535, naming ``option``.
     """
-    text = text.strip()
-    host, port = text, default_port
-    if text.startswith("["):
-        host, _, rest = text[1:].partition("]")
-        if rest:
-            port = rest.lstrip(":")
-    elif text.count(":") == 1:
-        host, port = text.split(":")
-    if not host:
-        raise InputError(f"{option} {text!r}: expected HOST[:PORT]")
-    try:
-        port = int(port)
-    except ValueError:
-        raise InputError(f"{option} {text!r}: port {port!r} is not a number") from None
-    if not 1 <= port <= 65535:
-        raise InputError(f"{option} {text!r}: port {port} is not 1..65535")
-    return host, port
+    return split_address(text, default_port, option)
 
 
 @dataclass(frozen=True)
