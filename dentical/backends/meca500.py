@@ -49,6 +49,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from dentical.backends import needs_extra
 from dentical.backends.address import split_address
 from dentical.backends.base import ArmState
 from dentical.errors import DenticalError, DeviceError, InputError
@@ -75,7 +76,7 @@ DEFAULT_PORT = 10000
 #: the Meca500's monitoring port (docs/devices.md#connection-and-framing)
 DEFAULT_MONITOR_PORT = 10001
 #: what to install when mecademicpy is missing
-EXTRA_HINT = 'mecademicpy is not installed: pip install "dentical[devices]"'
+EXTRA_HINT = needs_extra("the Meca500 backend", "mecademicpy")
 #: how long a TCP connection may take, refusals retried (s)
 CONNECT_TIMEOUT = 0.5
 #: real-time data older than this (s) means the link is lost: 100 monitoring intervals at

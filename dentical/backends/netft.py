@@ -60,6 +60,7 @@ from typing import Any
 
 import numpy as np
 
+from dentical.backends import needs_extra
 from dentical.backends.address import split_address
 from dentical.backends.base import WrenchSample
 from dentical.errors import DenticalError, DeviceError, InputError
@@ -94,7 +95,7 @@ TORQUE_UNITS: dict[str, float] = {
     "lbf-in": 0.1129848290276167, "lbf-ft": 1.3558179483314004, "kgf-cm": 0.0980665,
 }
 
-_EXTRA = 'the Net F/T backend needs pynetft: pip install "dentical[devices]"'
+_EXTRA = needs_extra("the Net F/T backend", "pynetft")
 
 
 def _pynetft():

@@ -286,6 +286,10 @@ def describe_error(code: int) -> str:
 # --- the backend -------------------------------------------------------------------------------
 
 
+#: how long close() waits for the drive to report itself disabled (s)
+CLOSE_WAIT = 0.2
+
+
 class CanopenSpindle:
     """A CiA 402 drive turning the handpiece, behind :class:`~dentical.backends.base.SpindleBackend`.
 
@@ -629,6 +633,12 @@ class CanopenSpindle:
                     if self._statusword & 0x4F != 0x08:
                         self._cw.raw = State402.CW_DISABLE_VOLTAGE
                     self._send()
+                # wait (briefly) for the drive to confirm it is disabled before leaving
+                # operational, so that a closed backend means a disabled motor
+                deadline = time.monotonic() + CLOSE_WAIT
+                while time.monotonic() < deadline and state_name(self._statusword) not in (
+                        "SWITCH ON DISABLED", "FAULT", "NOT READY TO SWITCH ON"):
+                    time.sleep(0.002)
                 self.network.sync.stop()
                 self.node.nmt.state = "PRE-OPERATIONAL"
         except (can.CanError, OSError):

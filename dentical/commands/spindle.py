@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import click
 
+from dentical.backends import needs_extra
 from dentical.commands._common import (
     console,
     deliver,
@@ -16,7 +17,7 @@ from dentical.commands._common import (
 )
 
 #: what to install when canopen or python-can is missing
-EXTRA_HINT = 'the spindle backend needs canopen and python-can: pip install "dentical[devices]"'
+EXTRA_HINT = needs_extra("the spindle backend", "canopen and python-can")
 #: the spin's mean current is taken once the speed is within this fraction of the command
 SETTLED = 0.9
 
