@@ -155,7 +155,12 @@ class _devices:
                     click.confirm(f"The robot at {address} will be activated, homed and moved "
                                   f"through {len(plan)} poses. Keep a hand on the e-stop. Start?",
                                   abort=True, err=True)
-                arm = stack.enter_context(Meca500Arm.connect(address, robot))
+                # recording moves at human pace, with no control loop to feed: a lapse of the
+                # real-time data up to RECORD_LINK_TIMEOUT is a busy PC, not a lost link
+                from dentical.runtime.record import RECORD_LINK_TIMEOUT
+
+                arm = stack.enter_context(Meca500Arm.connect(address, robot,
+                                                             link_timeout=RECORD_LINK_TIMEOUT))
         except BaseException:
             stack.close()
             raise

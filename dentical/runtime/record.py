@@ -51,6 +51,11 @@ __all__ = [
     "wait_still",
 ]
 
+#: how long the robot's real-time data may pause before a recording calls the link lost (s):
+#: recording moves at human pace with no control loop to feed, so a longer lapse than the
+#: loop's 0.1 s is a busy PC, not a lost link
+RECORD_LINK_TIMEOUT = 1.0
+
 AXES = ("fx", "fy", "fz", "tx", "ty", "tz")
 WRENCH_COLUMNS = tuple(f"{a}_{'N' if a[0] == 'f' else 'Nm'}" for a in AXES)
 STD_COLUMNS = tuple(f"{a}_std_{'N' if a[0] == 'f' else 'Nm'}" for a in AXES)

@@ -29,8 +29,8 @@ def rig():
 
 
 #: stops the fakes' own timing can cause on a loaded two-core machine (the fakes are Python
-#: threads standing in for hardware): a run that ends so before its fault is injected, or in
-#: the happy path, is tried again, at most twice
+#: threads standing in for hardware; also a pause of the fake robot's real-time data): a run
+#: that ends so before its fault is injected, or in the happy path, is tried again, at most twice
 TIMING_STOPS = ("sensor", "deadline")
 
 
@@ -38,8 +38,9 @@ def _run(rig, tmp_path, *args, after=None, duration="1.5"):
     """``_run_once``, again when the fakes' timing (not the test's fault) stopped it early."""
     for _ in range(3):
         r, doc, rows = _run_once(rig, tmp_path, *args, after=after, duration=duration)
-        early = doc is not None and doc["stop_reason"] in TIMING_STOPS and (
-            after is None or doc["sim_seconds"] < after[0])
+        timing = doc is not None and (doc["stop_reason"] in TIMING_STOPS
+                                      or "no real-time data" in doc["detail"])
+        early = timing and (after is None or doc["sim_seconds"] < after[0])
         if not early:
             break
         if after is not None:  # the injected fault must be undone before the next try

@@ -75,7 +75,7 @@ def test_interactive_while_another_client_jogs_gives_a_tcp_dataset(tmp_path):
 def test_a_robot_error_mid_plan_keeps_the_poses_taken(tmp_path):
     plan = np.array([[0, 10, 10, 0, 70, 0], [0, 10, 10, 30, 60, 0], [0, 10, 10, -30, 50, 60.0]])
     out = tmp_path / "static.csv"
-    with FakeRig() as rig, Meca500Arm.connect(rig.arm.address) as arm, \
+    with FakeRig() as rig, Meca500Arm.connect(rig.arm.address, link_timeout=R.RECORD_LINK_TIMEOUT) as arm, \
             NetFTSensor(rig.ft.host, rig.ft.rdt_port, rig.ft.http_port) as ft:
         writer = R.PoseWriter(str(out), True)
 
