@@ -115,7 +115,7 @@ def run(sim, robot, ft, ft_http_port, spindle, yes, mode, duration, seed, profil
         warn(note)
     if real:
         return _run_real(cfg, prof, robot, ft, ft_http_port, spindle or "sim", yes, log_path,
-                         as_json, output)
+                         as_json, output, file_id, logbook_path)
     from dentical.runtime.session import file_document, simulate, simulate_logged
 
     book = _open_logbook(file_id, logbook_path, {"--log": log_path, "-o": output})
@@ -150,7 +150,7 @@ def _check_real_options(robot, ft, spindle, mode, realtime, inject, file_id) -> 
     if mode == "drill" and spindle is None:
         raise InputError("drilling on the rig needs --spindle can:IFACE:CHANNEL:NODE (or "
                          "--spindle sim for a simulated motor)")
-    for flag, given in (("--realtime", realtime), ("--inject", inject), ("--file-id", file_id)):
+    for flag, given in (("--realtime", realtime), ("--inject", inject)):
         if given:
             raise InputError(f"{flag} is for --sim runs only (the rig runs in real time and "
                              "its faults are real)")
@@ -167,13 +167,21 @@ def _require_calibration(prof, path) -> None:
     prof.require_gravity()
 
 
-def _run_real(cfg, prof, robot, ft, ft_http_port, spindle, yes, log_path, as_json, output):
-    """Connect, confirm, run the loop on the rig, report; exit 3 on a safety stop."""
+def _run_real(cfg, prof, robot, ft, ft_http_port, spindle, yes, log_path, as_json, output,
+              file_id=None, logbook_path=None):
+    """Confirm, connect, run the loop on the rig, report; exit 3 on a safety stop."""
+    from dentical.errors import InputError
     from dentical.kinematics.robot import meca500_r3
     from dentical.runtime.devices import DeviceOptions, jitter_figures, open_rig
     from dentical.runtime.session import run_on_rig
 
     options = DeviceOptions(robot=robot, ft=ft, ft_http_port=ft_http_port, spindle=spindle)
+    book = _open_logbook(file_id, logbook_path, {"--log": log_path, "-o": output})
+    if book is not None:
+        rec = book.file(file_id)
+        if rec is not None and rec.retired:  # refused before anything connects or moves
+            book.close()
+            raise InputError(f"file {file_id!r} was retired on {rec.retired_at}; use another file")
     trf = prof.require_axis().settrf_mm_deg
     if not yes:
         # before connecting: activation homes the arm, which moves it
@@ -183,12 +191,20 @@ def _run_real(cfg, prof, robot, ft, ft_http_port, spindle, yes, log_path, as_jso
     with open_rig(options, meca500_r3(), trf, rate=cfg.rate, seed=cfg.seed) as rig:
         live = None if as_json or output == "-" else _live_display()
         try:
-            result = run_on_rig(cfg, rig, log_path=log_path,
-                                on_tick=live.update if live else None)
+            result, record = run_on_rig(cfg, rig, log_path=log_path,
+                                        on_tick=live.update if live else None,
+                                        logbook=book, file_id=file_id)
         finally:
             if live is not None:
                 live.stop()
+            if book is not None:
+                book.close()
         doc = result.document()
+        if book is not None:
+            from dentical.runtime.session import file_document
+
+            doc["file"] = file_document(result, record, book)
+            _warn_file_limits(book.path, file_id)
         doc["devices"] = dict(rig.describe)
         doc["timing"] = jitter_figures(rig.clock.lateness)
         doc["sensor_lost"] = rig.sensor.lost

@@ -227,17 +227,54 @@ def simulate_logged(config: RunConfig, logbook: Logbook, file_id: str, **kw) -> 
     return result, logbook.finish_run(run_id, result.usage, result.summary.stop_reason)
 
 
-def run_on_rig(config: RunConfig, rig, *, log_path: str | None = None,
-               on_tick=None) -> SessionResult:
+def run_on_rig(config: RunConfig, rig, *, log_path: str | None = None, on_tick=None,
+               logbook: Logbook | None = None, file_id: str | None = None,
+               usage_every: float = 1.0) -> tuple[SessionResult, RunRecord | None]:
     """Run ``config`` on connected devices (:func:`dentical.runtime.devices.open_rig`).
 
     The same loop as :func:`simulate`, on the wall clock, judging deadlines; there is no
     simulated world, so the summary's canal figures (depth in the canal, alignment,
     completeness) are absent. The log is written as the run goes and closed on any exit.
+
+    With ``logbook`` and ``file_id`` the run is recorded as :func:`simulate_logged` records a
+    simulated one, every ``usage_every`` s and at the end, with the damage estimated from the
+    motor current (docs/logbook.md#damage-from-the-motor-current).
+
+    Returns
+    -------
+    result : SessionResult
+    record : RunRecord or None
+        The run as the logbook has it (None without a logbook).
     """
     log = None
     if log_path:
         log = CsvStream(log_path, [c for c, _ in LOG_COLUMNS], [f for _, f in LOG_COLUMNS])
-    summary = run_loop(config, rig.arm, rig.sensor, rig.spindle, rig.clock, log=log,
-                       truth=None, on_tick=on_tick, judge_deadline=True)
-    return SessionResult(config, summary, None, log_path)
+    if logbook is None or file_id is None:
+        summary = run_loop(config, rig.arm, rig.sensor, rig.spindle, rig.clock, log=log,
+                           truth=None, on_tick=on_tick, judge_deadline=True)
+        return SessionResult(config, summary, None, log_path), None
+    run_id, damage0 = logbook.start_run(file_id, mode=config.mode, seed=None, kind="real")
+    meter = FileMeter(rig.spindle, rig.clock,
+                      hold_off=config.rotation.reverse_duration + CREEP_MAX)
+    t0 = rig.clock.now()
+    last = [t0]
+
+    def hook(tick):
+        if tick.t - last[0] >= usage_every:
+            last[0] = tick.t
+            logbook.update_run(run_id, meter.usage(None, tick.t - t0))
+        if on_tick is not None:
+            on_tick(tick)
+
+    try:
+        summary = run_loop(config, rig.arm, rig.sensor, meter, rig.clock, log=log, truth=None,
+                           on_tick=hook, judge_deadline=True)
+    except BaseException as exc:
+        with contextlib.suppress(Exception):  # the logbook may be what failed: raise the cause
+            logbook.finish_run(run_id, meter.usage(None, rig.clock.now() - t0),
+                               f"crashed: {type(exc).__name__}", status="crashed")
+        raise
+    result = SessionResult(config, summary, None, log_path, file_damage=damage0)
+    result.usage = meter.usage(None, summary.sim_seconds)
+    result.damage_from_current = result.usage.damage
+    return result, logbook.finish_run(run_id, result.usage, summary.stop_reason)

@@ -142,3 +142,34 @@ def test_a_missing_robot_fails_fast(one_line_error, tmp_path):
     r = subprocess.run(cmd, capture_output=True, text=True, cwd=ROOT, timeout=60)
     assert time.perf_counter() - t0 < 5.0
     assert r.returncode == 3 and r.stderr.count("\n") == 1 and "127.0.0.1" in r.stderr, r.stderr
+
+
+def test_a_rig_run_is_recorded_in_the_file_logbook(rig, tmp_path):
+    book = tmp_path / "logbook.sqlite"
+    r, doc, _ = _run(rig, tmp_path, "--spindle", "sim", "--mode", "drill", "--file-id", "F-7",
+                     "--logbook", str(book), duration="2")
+    assert r.returncode == 0, (r.stderr, doc and doc["detail"])
+    f = doc["file"]
+    # 300 rpm for the 1.8 s after the tare and the motor's start: about 9 revolutions
+    assert f["id"] == "F-7" and 5.0 < f["revolutions"] < 10.0
+    assert f["damage_added"] >= 0.0 and f["damage_start"] == 0.0
+    listed = subprocess.run([sys.executable, "-m", "dentical", "files", "--logbook", str(book),
+                             "--json"], capture_output=True, text=True, cwd=ROOT, check=True)
+    (entry,) = json.loads(listed.stdout)["files"]
+    # one use, or more when a try was repeated (an early stop the fakes' timing caused)
+    assert entry["id"] == "F-7" and entry["uses"] >= 1
+    assert entry["revolutions"] >= f["revolutions"] - 1e-9
+
+
+def test_a_retired_file_is_refused_before_the_rig_is_touched(rig, tmp_path, one_line_error):
+    from dentical.io.logbook import Logbook
+
+    book = tmp_path / "logbook.sqlite"
+    with Logbook(book) as lb:
+        lb.add_file("F-8")
+        lb.retire("F-8", "unwound flutes")
+    cmd = [sys.executable, "-m", "dentical", "run", *rig.run_options(), "--profile", PROFILE,
+           "--spindle", "sim", "--yes", "--file-id", "F-8", "--logbook", str(book)]
+    r = subprocess.run(cmd, capture_output=True, text=True, cwd=ROOT, timeout=60)
+    assert r.returncode == 2 and "retired" in r.stderr and r.stderr.count("\n") == 1, r.stderr
+    assert rig.arm.commands == []
