@@ -93,14 +93,14 @@ def run(sim, robot, ft, ft_http_port, spindle, yes, mode, duration, seed, profil
         raise InputError("give --sim for the simulated rig, or --robot and --ft (and --spindle "
                          "to drill) for the real one")
     if real:
-        _check_real_options(robot, ft, spindle, mode, realtime, inject, file_id)
+        _check_real_options(robot, ft, spindle, mode, realtime, inject)
     check_outputs({"--log": log_path, "-o": output}, inputs=[profile])
     from dentical.io.profile import load_profile
     from dentical.runtime.config import run_config
 
     prof = load_profile(profile, must_exist=True) if profile else None
     if real:
-        _require_calibration(prof, profile)
+        _require_calibration(prof)
     if duration is None:
         duration = 10.0 if mode == "drag" else 60.0
     if rate is None:
@@ -116,17 +116,29 @@ def run(sim, robot, ft, ft_http_port, spindle, yes, mode, duration, seed, profil
     if real:
         return _run_real(cfg, prof, robot, ft, ft_http_port, spindle or "sim", yes, log_path,
                          as_json, output, file_id, logbook_path)
-    from dentical.runtime.session import file_document, simulate, simulate_logged
+    from dentical.runtime.session import simulate, simulate_logged
 
     book = _open_logbook(file_id, logbook_path, {"--log": log_path, "-o": output})
+
+    def execute(on_tick):
+        if book is None:
+            return simulate(cfg, log_path=log_path, on_tick=on_tick), None
+        return simulate_logged(cfg, book, file_id, log_path=log_path, on_tick=on_tick)
+
+    _report(execute, book, file_id, as_json, output)
+
+
+def _report(execute, book, file_id, as_json, output, extra=None) -> None:
+    """Run ``execute(on_tick) → (result, record)`` under the live line, then report the run.
+
+    The logbook (if any) is closed whatever happens; ``extra(doc)`` adds to the summary. Exit 3
+    on a safety stop or a fractured file.
+    """
+    from dentical.runtime.session import file_document
+
     live = None if as_json or output == "-" else _live_display()
     try:
-        on_tick = live.update if live else None
-        if book is None:
-            result = simulate(cfg, log_path=log_path, on_tick=on_tick)
-        else:
-            result, record = simulate_logged(cfg, book, file_id, log_path=log_path,
-                                             on_tick=on_tick)
+        result, record = execute(live.update if live else None)
     finally:
         if live is not None:
             live.stop()
@@ -136,12 +148,14 @@ def run(sim, robot, ft, ft_http_port, spindle, yes, mode, duration, seed, profil
     if book is not None:
         doc["file"] = file_document(result, record, book)
         _warn_file_limits(book.path, file_id)
+    if extra is not None:
+        extra(doc)
     deliver(output, as_json, doc, lambda: _render(doc))
     if doc["stop_reason"] != "completed":
         raise click.exceptions.Exit(3)
 
 
-def _check_real_options(robot, ft, spindle, mode, realtime, inject, file_id) -> None:
+def _check_real_options(robot, ft, spindle, mode, realtime, inject) -> None:
     """What a run on the real rig needs and cannot take, refused before anything connects."""
     from dentical.errors import InputError
 
@@ -156,7 +170,7 @@ def _check_real_options(robot, ft, spindle, mode, realtime, inject, file_id) -> 
                              "its faults are real)")
 
 
-def _require_calibration(prof, path) -> None:
+def _require_calibration(prof) -> None:
     """The rig moves with the calibrated tool frame and payload, never with defaults."""
     from dentical.errors import InputError
 
@@ -170,47 +184,34 @@ def _require_calibration(prof, path) -> None:
 def _run_real(cfg, prof, robot, ft, ft_http_port, spindle, yes, log_path, as_json, output,
               file_id=None, logbook_path=None):
     """Confirm, connect, run the loop on the rig, report; exit 3 on a safety stop."""
-    from dentical.errors import InputError
     from dentical.kinematics.robot import meca500_r3
     from dentical.runtime.devices import DeviceOptions, jitter_figures, open_rig
     from dentical.runtime.session import run_on_rig
 
     options = DeviceOptions(robot=robot, ft=ft, ft_http_port=ft_http_port, spindle=spindle)
     book = _open_logbook(file_id, logbook_path, {"--log": log_path, "-o": output})
-    if book is not None:
-        rec = book.file(file_id)
-        if rec is not None and rec.retired:  # refused before anything connects or moves
-            book.close()
-            raise InputError(f"file {file_id!r} was retired on {rec.retired_at}; use another file")
     trf = prof.require_axis().settrf_mm_deg
-    if not yes:
-        # before connecting: activation homes the arm, which moves it
-        click.confirm(f"The arm at {robot} will be activated and homed, then move under "
-                      f"{cfg.mode} control for up to {cfg.duration:g} s (spindle: {spindle}). "
-                      "Keep a hand on the e-stop. Start?", abort=True, err=True)
-    with open_rig(options, meca500_r3(), trf, rate=cfg.rate, seed=cfg.seed) as rig:
-        live = None if as_json or output == "-" else _live_display()
-        try:
-            result, record = run_on_rig(cfg, rig, log_path=log_path,
-                                        on_tick=live.update if live else None,
-                                        logbook=book, file_id=file_id)
-        finally:
-            if live is not None:
-                live.stop()
-            if book is not None:
-                book.close()
-        doc = result.document()
-        if book is not None:
-            from dentical.runtime.session import file_document
+    try:
+        if not yes:
+            # before connecting: activation homes the arm, which moves it
+            click.confirm(f"The arm at {robot} will be activated and homed, then move under "
+                          f"{cfg.mode} control for up to {cfg.duration:g} s (spindle: "
+                          f"{spindle}). Keep a hand on the e-stop. Start?", abort=True, err=True)
+        with open_rig(options, meca500_r3(), trf, rate=cfg.rate, seed=cfg.seed) as rig:
 
-            doc["file"] = file_document(result, record, book)
-            _warn_file_limits(book.path, file_id)
-        doc["devices"] = dict(rig.describe)
-        doc["timing"] = jitter_figures(rig.clock.lateness)
-        doc["sensor_lost"] = rig.sensor.lost
-    deliver(output, as_json, doc, lambda: _render(doc))
-    if doc["stop_reason"] != "completed":
-        raise click.exceptions.Exit(3)
+            def execute(on_tick):
+                return run_on_rig(cfg, rig, log_path=log_path, on_tick=on_tick, logbook=book,
+                                  file_id=file_id)
+
+            def extra(doc):
+                doc["devices"] = dict(rig.describe)
+                doc["timing"] = jitter_figures(rig.clock.lateness)
+                doc["sensor_lost"] = rig.sensor.lost
+
+            _report(execute, book, file_id, as_json, output, extra)
+    finally:
+        if book is not None:
+            book.close()  # also after a refused start or an unreachable device (idempotent)
 
 
 def _open_logbook(file_id, logbook_path, outputs):
@@ -227,7 +228,13 @@ def _open_logbook(file_id, logbook_path, outputs):
     check_file_id(file_id)
     path = logbook_path or default_path()
     check_outputs(outputs, inputs=[str(path)])
-    return Logbook(path)
+    book = Logbook(path)
+    try:
+        book.check_usable(file_id)  # a retired file: refused before anything runs or moves
+    except BaseException:
+        book.close()
+        raise
+    return book
 
 
 def _warn_file_limits(path, file_id) -> None:

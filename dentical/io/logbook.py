@@ -480,6 +480,15 @@ class Logbook:
             raise InputError(f"run {run_id}: not in the logbook {self.path}")
         return _run(rows[0])
 
+    def check_usable(self, file_id: str) -> None:
+        """Refuse a retired file in one line naming it and when it was retired; an unknown one
+        passes (its first run registers it). Nothing is written."""
+        rec = self.file(file_id)
+        if rec is not None and rec.retired:
+            why = f": {rec.retire_reason}" if rec.retire_reason else ""
+            raise InputError(f"file {file_id!r} was retired on {rec.retired_at}{why}; "
+                             "use another file")
+
     def start_run(self, file_id: str, *, mode: str, seed: int | None, kind: str) -> tuple[int, float]:
         """Record that a run of ``file_id`` starts; register the file on its first use.
 
@@ -497,11 +506,8 @@ class Logbook:
         """
         if kind not in ("sim", "real"):
             raise InputError(f"run kind {kind!r}: expected sim or real")
+        self.check_usable(file_id)
         rec = self.add_file(file_id)
-        if rec.retired:
-            why = f": {rec.retire_reason}" if rec.retire_reason else ""
-            raise InputError(f"file {file_id!r} was retired on {rec.retired_at}{why}; "
-                             "use another file")
         now = _now()
         cur = self._write(
             "INSERT INTO runs (file_id, started, updated, mode, seed, kind, damage_start, status, "

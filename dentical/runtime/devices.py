@@ -6,9 +6,10 @@ or a simulated motor with ``sim``), on one :class:`~dentical.runtime.clock.WallC
 closes all of them on the way out, whatever happens (docs/hardware.md#the-first-supervised-run).
 Two policies live here rather than in a backend, because they are the run's, not the device's:
 
-* :class:`GuardedSensor` turns a sequence gap of the RDT stream into a sensor fault: one gap
-  of ``max_gap`` records or more (5 at 1 kHz: as long as the supervisor's 5 ms staleness
-  limit), or more than ``max_lost`` records lost within a second. A stall needs no policy: the
+* :class:`GuardedSensor` turns sequence gaps of the RDT stream into a sensor fault:
+  ``max_gap`` records or more lost between two reads of the loss counter, 10 ms apart (5 at
+  1 kHz: as long as the supervisor's 5 ms staleness limit), or more than ``max_lost`` records
+  lost within a second. A stall needs no policy: the
   latest sample keeps its receive time, and the supervisor stops on its age.
 * :class:`WallSimSpindle` is the simulated motor on the wall clock, for a real arm and sensor
   with ``--spindle sim`` (no file in a canal: its current is the idle current with noise).
@@ -39,6 +40,8 @@ __all__ = [
 MAX_GAP = 5
 #: more records than this lost within one second stop the run (a lossy link)
 MAX_LOST_PER_S = 20
+#: how often the loss counter is read (s): a gap shows within this, a stall at once by its age
+CHECK_EVERY = 0.01
 
 
 @dataclass(frozen=True)
@@ -82,6 +85,7 @@ class GuardedSensor:
         self.max_gap, self.max_lost = int(max_gap), int(max_lost)
         self._lost0 = self._lost = int(sensor.lost)
         self._window: list[tuple[float, int]] = []
+        self._checked = -math.inf
         self.fault: str | None = None
 
     @property
@@ -94,16 +98,18 @@ class GuardedSensor:
         s = self._s.read()
         if s is None:
             return None
-        if self.fault is None:
+        now = self._clock()
+        if self.fault is None and now - self._checked >= CHECK_EVERY:
+            # the loss counter is a query of the client (≈ 20 µs): not every tick
+            self._checked = now
             lost = int(self._s.lost)
             if lost != self._lost:
-                now = self._clock()
                 gap, self._lost = lost - self._lost, lost
                 self._window = [(t, n) for t, n in self._window if now - t < 1.0] + [(now, gap)]
                 recent = sum(n for _, n in self._window)
                 if gap >= self.max_gap:
-                    self.fault = (f"{self._s.where}: sequence gap of {gap} records "
-                                  f"(≥ {self.max_gap}: the stream stalled)")
+                    self.fault = (f"{self._s.where}: sequence gap, {gap} records lost within "
+                                  f"{CHECK_EVERY * 1e3:g} ms (≥ {self.max_gap}: the stream stalled)")
                 elif recent > self.max_lost:
                     self.fault = (f"{self._s.where}: {recent} records lost within 1 s "
                                   f"(over {self.max_lost}: a lossy link)")

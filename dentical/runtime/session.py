@@ -122,19 +122,9 @@ def simulate(config: RunConfig, *, log_path: str | None = None, on_tick=None,
         f = rig.canal.file if rig.canal is not None else None
         return meter.usage(0.0 if f is None else f.damage - file_damage, rig.t)
 
-    hook = on_tick
-    if on_usage is not None:
-        last = [0.0]
-
-        def hook(tick):  # the caller's hook, plus the usage every usage_every s of run time
-            if tick.t - last[0] >= usage_every:
-                last[0] = tick.t
-                on_usage(usage())
-            if on_tick is not None:
-                on_tick(tick)
-    log = None
-    if log_path:
-        log = CsvStream(log_path, [c for c, _ in LOG_COLUMNS], [f for _, f in LOG_COLUMNS])
+    hook = on_tick if on_usage is None else _every(usage_every, lambda t: on_usage(usage()),
+                                                   on_tick)
+    log = _open_log(log_path)
     try:
         summary = run_loop(config, rig.arm, rig.sensor, spindle, rig.clock, log=log,
                            truth=rig.truth, on_tick=hook, measure_ticks=measure_ticks,
@@ -210,21 +200,13 @@ def simulate_logged(config: RunConfig, logbook: Logbook, file_id: str, **kw) -> 
     InputError
         A retired file, before anything runs.
     """
-    run_id, damage0 = logbook.start_run(file_id, mode=config.mode, seed=config.seed, kind="sim")
-    last = [RunUsage()]
-
-    def record(u: RunUsage) -> None:
-        last[0] = u
-        logbook.update_run(run_id, u)
-
+    rec = _Recording(logbook, file_id, mode=config.mode, seed=config.seed, kind="sim")
     try:
-        result = simulate(config, file_damage=damage0, on_usage=record, **kw)
+        result = simulate(config, file_damage=rec.damage_start, on_usage=rec.update, **kw)
     except BaseException as exc:
-        with contextlib.suppress(Exception):  # the logbook may be what failed: raise the cause
-            logbook.finish_run(run_id, last[0], f"crashed: {type(exc).__name__}",
-                               status="crashed")
+        rec.crashed(exc)
         raise
-    return result, logbook.finish_run(run_id, result.usage, result.summary.stop_reason)
+    return result, rec.finish(result.usage, result.summary.stop_reason)
 
 
 def run_on_rig(config: RunConfig, rig, *, log_path: str | None = None, on_tick=None,
@@ -246,35 +228,82 @@ def run_on_rig(config: RunConfig, rig, *, log_path: str | None = None, on_tick=N
     record : RunRecord or None
         The run as the logbook has it (None without a logbook).
     """
-    log = None
-    if log_path:
-        log = CsvStream(log_path, [c for c, _ in LOG_COLUMNS], [f for _, f in LOG_COLUMNS])
+    log = _open_log(log_path)
     if logbook is None or file_id is None:
         summary = run_loop(config, rig.arm, rig.sensor, rig.spindle, rig.clock, log=log,
                            truth=None, on_tick=on_tick, judge_deadline=True)
         return SessionResult(config, summary, None, log_path), None
-    run_id, damage0 = logbook.start_run(file_id, mode=config.mode, seed=None, kind="real")
+    rec = _Recording(logbook, file_id, mode=config.mode, seed=None, kind="real")
     meter = FileMeter(rig.spindle, rig.clock,
                       hold_off=config.rotation.reverse_duration + CREEP_MAX)
     t0 = rig.clock.now()
-    last = [t0]
 
-    def hook(tick):
-        if tick.t - last[0] >= usage_every:
-            last[0] = tick.t
-            logbook.update_run(run_id, meter.usage(None, tick.t - t0))
-        if on_tick is not None:
-            on_tick(tick)
+    def usage() -> RunUsage:
+        return meter.usage(None, rig.clock.now() - t0)  # None: the current's damage estimate
 
     try:
         summary = run_loop(config, rig.arm, rig.sensor, meter, rig.clock, log=log, truth=None,
-                           on_tick=hook, judge_deadline=True)
+                           on_tick=_every(usage_every, lambda t: rec.update(usage()), on_tick,
+                                          start=t0),
+                           judge_deadline=True)
     except BaseException as exc:
-        with contextlib.suppress(Exception):  # the logbook may be what failed: raise the cause
-            logbook.finish_run(run_id, meter.usage(None, rig.clock.now() - t0),
-                               f"crashed: {type(exc).__name__}", status="crashed")
+        with contextlib.suppress(Exception):
+            rec.last = usage()
+        rec.crashed(exc)
         raise
-    result = SessionResult(config, summary, None, log_path, file_damage=damage0)
+    result = SessionResult(config, summary, None, log_path, file_damage=rec.damage_start)
     result.usage = meter.usage(None, summary.sim_seconds)
     result.damage_from_current = result.usage.damage
-    return result, logbook.finish_run(run_id, result.usage, summary.stop_reason)
+    return result, rec.finish(result.usage, summary.stop_reason)
+
+
+# --- shared by the simulated and the real sessions ------------------------------------------
+
+
+def _open_log(log_path: str | None) -> CsvStream | None:
+    """The tick log (LOG_COLUMNS), written as the run goes; None without a path."""
+    if not log_path:
+        return None
+    return CsvStream(log_path, [c for c, _ in LOG_COLUMNS], [f for _, f in LOG_COLUMNS])
+
+
+def _every(seconds: float, fn, then=None, start: float = 0.0):
+    """A tick hook calling ``fn(t)`` every ``seconds`` of run time, then ``then(tick)``."""
+    last = [start]
+
+    def hook(tick):
+        if tick.t - last[0] >= seconds:
+            last[0] = tick.t
+            fn(tick.t)
+        if then is not None:
+            then(tick)
+
+    return hook
+
+
+class _Recording:
+    """One run's row in the file logbook (docs/logbook.md#crash-safety).
+
+    Written when the run starts (:meth:`Logbook.start_run`: a retired file is refused there),
+    updated as it goes, finished at the end; :meth:`crashed` records a raising run with the
+    last usage it had, leaving the exception to its caller.
+    """
+
+    def __init__(self, logbook: Logbook, file_id: str, *, mode: str, seed: int | None,
+                 kind: str):
+        self._book = logbook
+        self.run_id, self.damage_start = logbook.start_run(file_id, mode=mode, seed=seed,
+                                                           kind=kind)
+        self.last = RunUsage()
+
+    def update(self, usage: RunUsage) -> None:
+        self.last = usage
+        self._book.update_run(self.run_id, usage)
+
+    def crashed(self, exc: BaseException) -> None:
+        with contextlib.suppress(Exception):  # the logbook may be what failed: raise the cause
+            self._book.finish_run(self.run_id, self.last, f"crashed: {type(exc).__name__}",
+                                  status="crashed")
+
+    def finish(self, usage: RunUsage, stop_reason: str) -> RunRecord:
+        return self._book.finish_run(self.run_id, usage, stop_reason)
