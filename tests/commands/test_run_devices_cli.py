@@ -29,23 +29,31 @@ def rig():
 
 
 #: stops the fakes' own timing can cause on a loaded two-core machine (the fakes are Python
-#: threads standing in for hardware; also a pause of the fake robot's real-time data): a run
-#: that ends so before its fault is injected, or in the happy path, is tried again, at most twice
+#: threads standing in for hardware; also a pause of the fake robot's real-time data). A run
+#: that ends so, before its fault is injected (a deadline stop: at any time), is tried again on
+#: a fresh fake rig, at most twice
 TIMING_STOPS = ("sensor", "deadline")
 
 
-def _run(rig, tmp_path, *args, after=None, duration="1.5"):
-    """``_run_once``, again when the fakes' timing (not the test's fault) stopped it early."""
+def _run(tmp_path, *args, fault=None, at=0.8, duration="1.5"):
+    """``dentical run`` on a fresh fake rig, again when the fakes' timing stopped it.
+
+    ``fault(rig)`` is called ``at`` s after the start. Returns the result, the JSON summary,
+    the log's rows and the rig of the last try.
+    """
     for _ in range(3):
-        r, doc, rows = _run_once(rig, tmp_path, *args, after=after, duration=duration)
-        timing = doc is not None and (doc["stop_reason"] in TIMING_STOPS
-                                      or "no real-time data" in doc["detail"])
-        early = timing and (after is None or doc["sim_seconds"] < after[0])
-        if not early:
+        with FakeRig() as rig:
+            r, doc, rows = _run_once(rig, tmp_path, *args, after=fault and (at, lambda: fault(rig)),
+                                     duration=duration)
+        if doc is None:
             break
-        if after is not None:  # the injected fault must be undone before the next try
-            rig.ft.resume()
-    return r, doc, rows
+        # a deadline stop is never a test's fault; the others count only before the injection
+        timing = doc["stop_reason"] == "deadline" or (
+            (doc["stop_reason"] in TIMING_STOPS or "no real-time data" in doc["detail"])
+            and (fault is None or doc["sim_seconds"] < at))
+        if not timing:
+            break
+    return r, doc, rows, rig
 
 
 def _run_once(rig, tmp_path, *args, after=None, duration="1.5"):
@@ -66,8 +74,8 @@ def _run_once(rig, tmp_path, *args, after=None, duration="1.5"):
     return r, doc, rows
 
 
-def test_a_drag_on_the_rig_runs_and_keeps_time(rig, tmp_path):
-    r, doc, rows = _run(rig, tmp_path, "--spindle", "sim")
+def test_a_drag_on_the_rig_runs_and_keeps_time(tmp_path):
+    r, doc, rows, rig = _run(tmp_path, "--spindle", "sim")
     assert r.returncode == 0, (r.stderr, doc and doc["detail"])
     assert doc["stop_reason"] == "completed" and doc["rate_hz"] == 500.0
     assert set(doc["devices"]) == {"robot", "ft", "spindle"} and doc["sensor_lost"] == 0
@@ -78,22 +86,20 @@ def test_a_drag_on_the_rig_runs_and_keeps_time(rig, tmp_path):
     assert len(rig.arm.move_times) >= len(rows) - 5
 
 
-@pytest.mark.parametrize("fault, reason, words", [
-    ("drop", "robot", "robot connection"),
-    ("error", "robot", "3005"),
-    ("stall", "sensor", "old"),
-    ("gap", "sensor", "records lost within 1 s"),
-])
-def test_each_fault_ends_in_a_safe_stop_with_an_intact_log(rig, tmp_path, fault, reason, words):
-    def lossy():  # small gaps, each shorter than the staleness limit, 24 records in 0.8 s
-        for _ in range(8):
-            rig.ft.drop(3)
-            time.sleep(0.1)
+def _lossy(rig):  # small gaps, each shorter than the staleness limit, 24 records in 0.8 s
+    for _ in range(8):
+        rig.ft.drop(3)
+        time.sleep(0.1)
 
-    hooks = {"drop": rig.arm.drop, "error": rig.arm.inject_error, "stall": rig.ft.stall,
-             "gap": lossy}
-    r, doc, rows = _run(rig, tmp_path, "--spindle", "sim", after=(0.8, hooks[fault]),
-                        duration="4")
+
+@pytest.mark.parametrize("fault, reason, words", [
+    (lambda rig: rig.arm.drop(), "robot", "robot connection"),
+    (lambda rig: rig.arm.inject_error(), "robot", "3005"),
+    (lambda rig: rig.ft.stall(), "sensor", "old"),
+    (_lossy, "sensor", "records lost within 1 s"),
+], ids=["drop", "error", "stall", "gap"])
+def test_each_fault_ends_in_a_safe_stop_with_an_intact_log(tmp_path, fault, reason, words):
+    r, doc, rows, _ = _run(tmp_path, "--spindle", "sim", fault=fault, duration="4")
     assert r.returncode == 3, r.stderr
     assert doc["stop_reason"] == reason and words in doc["detail"], doc["detail"]
     assert doc["sim_seconds"] < 3.5  # stopped, not run out
@@ -144,9 +150,9 @@ def test_a_missing_robot_fails_fast(one_line_error, tmp_path):
     assert r.returncode == 3 and r.stderr.count("\n") == 1 and "127.0.0.1" in r.stderr, r.stderr
 
 
-def test_a_rig_run_is_recorded_in_the_file_logbook(rig, tmp_path):
+def test_a_rig_run_is_recorded_in_the_file_logbook(tmp_path):
     book = tmp_path / "logbook.sqlite"
-    r, doc, _ = _run(rig, tmp_path, "--spindle", "sim", "--mode", "drill", "--file-id", "F-7",
+    r, doc, _, _ = _run(tmp_path, "--spindle", "sim", "--mode", "drill", "--file-id", "F-7",
                      "--logbook", str(book), duration="2")
     assert r.returncode == 0, (r.stderr, doc and doc["detail"])
     f = doc["file"]
