@@ -14,9 +14,13 @@ How a 500 Hz loop uses it (docs/hardware-meca500.md#in-the-control-loop):
   robot's own timestamp in s). It is also the connection watchdog: a closed link, real-time
   data older than ``link_timeout`` or the robot's error status come back as
   :attr:`ArmState.error`, a message naming the robot connection, so the supervisor stops.
-* :meth:`~Meca500Arm.command_velocity` queues one ``MoveJointsVel`` (deg/s, clamped to the
-  joint speed limits) for mecademicpy's sending thread and returns; it never raises: a
-  failure shows in the next ``read()``. Send one every tick, well inside the velocity timeout.
+* :meth:`~Meca500Arm.command_velocity` sends one ``MoveJointsVel`` (deg/s, clamped to the
+  joint speed limits) and returns; it never raises: a failure shows in the next ``read()``.
+  Send one every tick, well inside the velocity timeout. Once the arm is ready it writes the
+  command to the control socket itself, from the caller's thread, rather than queueing it for
+  mecademicpy's sending thread: the hand-over cost that thread's wait for the interpreter's
+  lock, up to a millisecond. Nothing else is sent meanwhile, so nothing is overtaken; the
+  first command that must go through mecademicpy (``ClearMotion``) ends the direct path.
 * :meth:`~Meca500Arm.stop` commands zero velocity; with the robot in error it sends
   ``ClearMotion`` instead (once per error), which empties the motion queue.
 * :meth:`~Meca500Arm.close` (also on leaving a ``with`` block, by an exception or Ctrl-C)
@@ -34,9 +38,11 @@ For recording (``dentical record``, docs/hardware-record.md), outside any contro
   returns a :class:`Meca500Monitor` with ``read()``, ``snapshot()`` and ``close()``.
 
 mecademicpy runs three threads of its own (socket receive, socket send, message handling);
-all of this class's calls are made from the loop's thread. ``mecademicpy`` (the ``devices``
-extra) is imported on the first connection, not with this module: without it, connecting
-fails in one line naming the extra.
+all of this class's calls are made from the loop's thread. Of the client's internals it uses
+one private attribute, the command socket (for ``TCP_NODELAY`` and the direct path above); the
+tests against the real client cover both, and without the attribute both are skipped.
+``mecademicpy`` (the ``devices`` extra) is imported on the first connection, not with this
+module: without it, connecting fails in one line naming the extra.
 """
 
 from __future__ import annotations
@@ -300,6 +306,8 @@ class Meca500Arm:
         self._error_event = None
         self._error_text: str | None = None
         self._closed = False
+        #: the command socket once the arm is ready to stream (see _send), else None
+        self._stream: socket.socket | None = None
         self._arm_error_event()
 
     # --- construction ------------------------------------------------------------------------
@@ -403,6 +411,10 @@ class Meca500Arm:
                 raise DeviceError(f"robot {self.address}: no real-time joint data within "
                                   f"{timeout:g} s after SetRealTimeMonitoring")
             time.sleep(interval)
+        # every command above was answered, so mecademicpy's sending queue is empty: from here
+        # on MoveJointsVel may go straight to the socket without overtaking any of them
+        sock = getattr(r, "_command_socket", None)
+        self._stream = sock if isinstance(sock, socket.socket) else None
 
     def _wait(self, send, wait, timeout: float, what: str) -> None:
         try:
@@ -487,7 +499,13 @@ class Meca500Arm:
 
     def _send(self, deg_s: list[float]) -> None:
         try:
-            self._r.MoveJointsVel(deg_s)
+            if self._stream is not None:
+                # straight onto the socket from the loop's thread: through mecademicpy's queue
+                # each command waited for its sending thread to win the interpreter's lock,
+                # 0.3–1 ms at the 99th percentile (docs/hardware-meca500.md#in-the-control-loop)
+                self._stream.sendall(b"MoveJointsVel(%s)\0" % ",".join(map(repr, deg_s)).encode())
+            else:
+                self._r.MoveJointsVel(deg_s)
         except Exception as exc:  # noqa: BLE001 - reported by the next read(), never raised here
             self._fault = f"robot connection {self.address}: MoveJointsVel failed ({exc})"
 
@@ -498,6 +516,8 @@ class Meca500Arm:
         if self._state.error is not None or self._r.GetStatusRobot().error_status:
             if not self._cleared:
                 self._cleared = True
+                # ClearMotion goes through mecademicpy's queue: no later command may overtake it
+                self._stream = None
                 try:
                     self._r.ClearMotion()
                 except Exception as exc:  # noqa: BLE001

@@ -52,6 +52,7 @@ and port otherwise. Then, from the loop's thread:
 
 from __future__ import annotations
 
+import math
 import struct
 import time
 from collections.abc import Callable
@@ -73,6 +74,7 @@ __all__ = [
     "Calibration",
     "NetFTSensor",
     "Recording",
+    "clock_shift",
     "parse_address",
 ]
 
@@ -206,6 +208,7 @@ class NetFTSensor:
         self._scales: dict[tuple[str, str], tuple[float, float]] = {}
         self._last_key: tuple[int, int] | None = None  # (received_at_ns, rdt_sequence)
         self._last: WrenchSample | None = None
+        self._shift = 0.0  # clock() − time.monotonic() (s), measured by start()
 
     # --- connection --------------------------------------------------------------------------
 
@@ -236,6 +239,7 @@ class NetFTSensor:
         """
         if self._client is not None:
             return self
+        self._shift = clock_shift(self.clock)
         pn = _pynetft()
         cfg = pn.Config(sensor_host=self.host, rdt_port=self.rdt_port, http_port=self.http_port,
                         receive_timeout=0.1, configuration_connect_timeout=min(1.0, self.timeout),
@@ -314,7 +318,7 @@ class NetFTSensor:
         o = self._offset
         f, tq = s.force, s.torque
         # received_at is CLOCK_MONOTONIC (ns); shift it onto the caller's clock
-        t = s.received_at_ns * 1e-9 + (self.clock() - time.monotonic())
+        t = s.received_at_ns * 1e-9 + self._shift
         return WrenchSample(t, (f[0] * kf - o[0], f[1] * kf - o[1], f[2] * kf - o[2],
                                 tq[0] * kt - o[3], tq[1] * kt - o[4], tq[2] * kt - o[5]),
                             s.status == 0, s.rdt_sequence)
@@ -454,3 +458,20 @@ class NetFTSensor:
             if time.monotonic() > deadline:
                 raise DeviceError(f"{self.where}: no record after the bias command")
             time.sleep(0.0005)
+
+
+def clock_shift(clock: Callable[[], float], tries: int = 7) -> float:
+    """``clock() − time.monotonic()`` (s), for a clock that runs at real time.
+
+    Measured once, as the tightest of ``tries`` bracketed readings: measured at every sample,
+    a thread switch between the two readings (up to milliseconds on a busy machine) would make
+    that sample look that much older, and a fresh sample stale.
+    """
+    best_width, shift = math.inf, 0.0
+    for _ in range(tries):
+        a = time.monotonic()
+        c = clock()
+        b = time.monotonic()
+        if b - a < best_width:
+            best_width, shift = b - a, c - 0.5 * (a + b)
+    return shift

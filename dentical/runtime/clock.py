@@ -5,11 +5,14 @@
 ``time.sleep`` wakes 50–100 µs late on Linux and far later under load, while spinning the whole
 period would take a core from the device threads. It keeps each tick's lateness (how long
 after its target time it returned), so a run can report its jitter (docs/hardware.md#timing).
+``on_tick``, if set, is called the moment each wait ends, before anything else of the tick:
+the rig sends the previous tick's velocity command there (:class:`dentical.runtime.devices.PacedArm`).
 """
 
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 
 __all__ = ["WallClock"]
 
@@ -32,6 +35,8 @@ class WallClock:
         self._keep = int(keep)
         #: how late each ``sleep_until`` returned after its target (s), oldest first
         self.lateness: list[float] = []
+        #: called with no arguments as each wait ends (see the module notes), or None
+        self.on_tick: Callable[[], None] | None = None
 
     def now(self) -> float:
         """Time since construction (s)."""
@@ -48,5 +53,7 @@ class WallClock:
             if rem > spin:
                 time.sleep(rem - spin)
         late = pc() - target
+        if self.on_tick is not None:
+            self.on_tick()
         if len(self.lateness) < self._keep:
             self.lateness.append(late)

@@ -11,6 +11,12 @@ Two policies live here rather than in a backend, because they are the run's, not
   1 kHz: as long as the supervisor's 5 ms staleness limit), or more than ``max_lost`` records
   lost within a second. A stall needs no policy: the
   latest sample keeps its receive time, and the supervisor stops on its age.
+* :class:`PacedArm` sends each tick's velocity command at the start of the next tick, on the
+  clock's edge (:attr:`WallClock.on_tick`), instead of at the end of the tick's computation:
+  the commands then leave as regularly as the clock wakes, not as irregularly as a tick's
+  computation takes, sharing one interpreter with the device clients' threads. The cost is a
+  fixed delay of one period (2 ms at 500 Hz) between a reading and the command made of it;
+  a stop is never delayed (docs/hardware.md#timing).
 * :class:`WallSimSpindle` is the simulated motor on the wall clock, for a real arm and sensor
   with ``--spindle sim`` (no file in a canal: its current is the idle current with noise).
 """
@@ -29,6 +35,7 @@ from dentical.runtime.clock import WallClock
 __all__ = [
     "DeviceOptions",
     "GuardedSensor",
+    "PacedArm",
     "Rig",
     "WallSimSpindle",
     "jitter_figures",
@@ -121,6 +128,42 @@ class GuardedSensor:
 
     def close(self) -> None:
         self._s.close()
+
+
+class PacedArm:
+    """An arm whose velocity commands go out at the clock's tick edges (module notes).
+
+    Parameters
+    ----------
+    arm : ArmBackend
+        The arm itself; everything but ``command_velocity`` and ``stop`` passes straight to it.
+    """
+
+    def __init__(self, arm) -> None:
+        self._arm = arm
+        self.robot = arm.robot
+        self._pending = None
+
+    def read(self):
+        return self._arm.read()
+
+    def command_velocity(self, qdot) -> None:
+        """Hold ``qdot`` (rad/s) for the next :meth:`release`; a newer command replaces it."""
+        self._pending = qdot
+
+    def release(self) -> None:
+        """Send the held command, if any: the clock calls this as each tick begins."""
+        qdot, self._pending = self._pending, None
+        if qdot is not None:
+            self._arm.command_velocity(qdot)
+
+    def stop(self) -> None:
+        """Stop now, dropping any held command."""
+        self._pending = None
+        self._arm.stop()
+
+    def __getattr__(self, name: str):
+        return getattr(self._arm, name)
 
 
 class WallSimSpindle:
@@ -240,11 +283,14 @@ def open_rig(options: DeviceOptions, robot: SerialRobot, trf_mm_deg, *, rate: fl
             spindle_desc = str(options.spindle)
         stack.callback(spindle.close)
         describe = {"robot": arm.address, "ft": raw.where, "spindle": spindle_desc}
+        paced = PacedArm(arm)
+        clock.on_tick = paced.release
         try:
-            yield Rig(arm, sensor, spindle, clock, describe)
+            yield Rig(paced, sensor, spindle, clock, describe)
         finally:
             # stop before closing: zero velocity and the motor off, whatever ended the run
-            for stop in (arm.stop, spindle.stop):
+            clock.on_tick = None
+            for stop in (paced.stop, spindle.stop):
                 with contextlib.suppress(Exception):
                     stop()
 

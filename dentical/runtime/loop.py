@@ -162,7 +162,7 @@ def run_loop(
     m = _Metrics(drilling)
     zero = [0.0] * robot.n
     steps, t = 0, clock.now()
-    t_end = t + config.duration
+    t_end, t_next = t + config.duration, t
     wall0 = time.perf_counter()
     last_display = -math.inf
     tick_seconds = 0.0
@@ -293,7 +293,11 @@ def run_loop(
                 arm.stop()
                 spindle.stop()
                 break
-            t_next = t + dt
+            # ticks on a fixed grid, not a period after each (late) wake: the commands keep
+            # the clock's cadence; after a stall of over a period the grid starts again
+            t_next += dt
+            if t - t_next > dt:
+                t_next = t + dt
             clock.sleep_until(t_next)
             t = clock.now()
     finally:

@@ -88,6 +88,29 @@ def test_velocity_commands_move_the_joints_as_integrated(fake, arm):
     _until(lambda: np.allclose(arm.read().q, np.radians(fake.joints_deg), atol=1e-7))
 
 
+def test_streamed_commands_skip_the_clients_sending_thread_until_a_clear_motion(fake, arm):
+    queued = []
+    q = arm._r._command_tx_queue
+    put = q.put
+    q.put = lambda item, *a, **k: (queued.append(item), put(item, *a, **k))
+    _ticks(20, lambda i: arm.command_velocity(np.full(6, 0.01 * i)))
+    _until(lambda: len(fake.move_times) >= 20)
+    assert not any(str(c).startswith("MoveJointsVel") for c in queued)
+    # in order, and the values as sent (deg/s, 4 decimals)
+    sent = [c for c in fake.commands if c.startswith("MoveJointsVel")][-20:]
+    assert sent[-1] == "MoveJointsVel(" + ",".join([repr(round(0.19 / np.pi * 180, 4))] * 6) + ")"
+    # each arrival stamped by the kernel, in order, a tick apart
+    arrivals = np.array(fake.move_arrivals[-20:])
+    assert np.all(np.isfinite(arrivals)) and np.all(np.diff(arrivals) > 0)
+    assert np.median(np.diff(arrivals)) == pytest.approx(DT, abs=5e-4)
+    fake.inject_error()
+    _until(lambda: arm.read().error is not None)
+    arm.stop()
+    _until(lambda: "ClearMotion" in fake.commands)
+    assert "ClearMotion" in queued  # through mecademicpy: nothing may overtake it now
+    assert arm._stream is None
+
+
 def test_the_velocity_timeout_stops_the_arm(fake, arm):
     arm.command_velocity(np.array([0.5, 0, 0, 0, 0, 0]))
     _until(lambda: fake.joint_speeds_deg[0] > 1.0)

@@ -252,3 +252,14 @@ def test_parse_address():
 def test_read_before_start_is_refused():
     with pytest.raises(DeviceError, match="not connected"):
         NetFTSensor("127.0.0.1").read()
+
+
+@pytest.mark.parametrize("offset", [0.0, 100.0, -3.5])
+def test_the_clock_shift_is_measured_once_and_exactly(offset):
+    import time
+
+    from dentical.backends.netft import clock_shift
+
+    base = time.perf_counter() - time.monotonic()  # both CLOCK_MONOTONIC on Linux
+    assert clock_shift(lambda: time.perf_counter() + offset) == pytest.approx(base + offset,
+                                                                               abs=2e-5)

@@ -45,9 +45,11 @@ and ``dentical robot check --robot 127.0.0.1``.
 
 from __future__ import annotations
 
+import contextlib
 import math
 import selectors
 import socket
+import struct
 import threading
 import time
 from collections.abc import Sequence
@@ -65,6 +67,8 @@ __all__ = ["FakeMeca500"]
 
 #: the monitoring interval a Meca500 starts with (s): 60 Hz
 DEFAULT_INTERVAL = 1.0 / 60.0
+#: Linux's socket option for receive stamps in ns (socket.SO_TIMESTAMPNS where Python has it)
+SO_TIMESTAMPNS = getattr(socket, "SO_TIMESTAMPNS", 35)
 #: real-time codes sent every cycle whatever SetRealTimeMonitoring says
 ALWAYS = (2200, 2201)
 #: optional real-time codes this fake can send
@@ -132,6 +136,12 @@ class FakeMeca500:
         self.enabled_rt: set[int] = set()
         #: perf_counter time of every MoveJointsVel received (s), oldest first
         self.move_times: list[float] = []
+        #: when the kernel received each MoveJointsVel (s, CLOCK_REALTIME; NaN where the
+        #: kernel gave no stamp), oldest first: the arrival a robot's network interface would
+        #: see, free of this fake's own scheduling; commands read in one batch share the
+        #: stamp of its last segment, which overstates their jitter, never understates it
+        self.move_arrivals: list[float] = []
+        self._arrival = math.nan  # the stamp of the batch being handled
         #: every command received, as ``name(args)`` without the silent prefix
         self.commands: list[str] = []
         self._lock = threading.Lock()  # guards the state the hooks touch
@@ -278,6 +288,8 @@ class FakeMeca500:
                             self._refuse(conn)
                             continue
                         conn.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
+                        with contextlib.suppress(OSError):
+                            conn.setsockopt(socket.SOL_SOCKET, SO_TIMESTAMPNS, 1)
                         self._client, buf = conn, b""
                         sel.register(conn, selectors.EVENT_READ, "client")
                         self._streaming = False
@@ -286,7 +298,7 @@ class FakeMeca500:
                         next_tick = math.inf
                     else:
                         try:
-                            data = self._client.recv(65536)
+                            data, self._arrival = _recv_stamped(self._client)
                         except OSError:
                             data = b""
                         if not data:
@@ -666,6 +678,7 @@ class FakeMeca500:
     def _cmd_movejointsvel(self, args):
         t = time.perf_counter()
         self.move_times.append(t)
+        self.move_arrivals.append(self._arrival)
         qdot = self._six(args)
         with self._lock:
             if not self.activated:
@@ -797,3 +810,13 @@ def main(argv: Sequence[str] | None = None) -> None:
 
 if __name__ == "__main__":  # pragma: no cover
     main()
+
+
+def _recv_stamped(sock: socket.socket) -> tuple[bytes, float]:
+    """Read what is there, with the kernel's receive stamp (s, CLOCK_REALTIME; NaN if none)."""
+    data, anc, _, _ = sock.recvmsg(65536, socket.CMSG_SPACE(16))
+    for level, kind, raw in anc:
+        if level == socket.SOL_SOCKET and kind == SO_TIMESTAMPNS and len(raw) >= 16:
+            sec, ns = struct.unpack("qq", raw[:16])
+            return data, sec + ns * 1e-9
+    return data, math.nan
