@@ -234,8 +234,11 @@ def test_rate_and_latency(make_fake, connect):
         time.sleep(0.0001)
     sent = fake.send_times()
     lat = np.array([seen[q] - sent[q] for q in seen if q in sent]) * 1e3
-    rate = (len(seen) - 1) / (max(seen.values()) - min(seen.values()))
-    print(f"\nNet F/T fake: {rate:.0f} records/s seen by read(); send → read() latency "
+    # the stream's rate from its sequence numbers: a poller paused by the machine skips
+    # records (read() gives the latest), the stream does not
+    first, last = min(seen), max(seen)
+    rate = (last - first) / (seen[last] - seen[first])
+    print(f"\nNet F/T fake: {rate:.0f} records/s through read(); send → read() latency "
           f"median {np.median(lat):.3f} ms, p99 {np.percentile(lat, 99):.3f} ms")
     assert rate > 800 and np.median(lat) < 1.0 and np.percentile(lat, 99) < 5.0
 
