@@ -83,6 +83,7 @@ from canopen.objectdictionary import (
     UNSIGNED32,
     VISIBLE_STRING,
     ObjectDictionary,
+    ODArray,
     ODRecord,
     ODVariable,
 )
@@ -116,6 +117,13 @@ CIA402_DEVICE_PROFILE = 402
 DEFAULT_MAX_RPM = 1000.0
 #: our names of the velocity modes → python-canopen's names (0x6060 codes 3 and 9)
 MODES = {"pv": "PROFILED VELOCITY", "csv": "CYCLIC SYNCHRONOUS VELOCITY"}
+#: the master's node ID in its heartbeat (COB-ID 0x700 + ID) that the drive watches
+MASTER_ID = 127
+#: 0x6007 on a lost heartbeat: 1 = fault (the drive's fault reaction stops the motor, and the
+#: fault stays until someone resets it; 2 disable voltage, 3 quick stop, 0 nothing)
+ABORT_CONNECTION_FAULT = 1
+#: a drive's EMCY / 0x603F code for a missed heartbeat (CiA 301: life guard or heartbeat error)
+HEARTBEAT_ERROR = 0x8130
 #: TPDO1: statusword (U16), velocity actual (I32), current actual (I16, ‰): one 8-byte frame
 TPDO1 = struct.Struct("<Hih")
 #: the state machine's own time-outs are 0.4 s per step, 0.8 s in all; a reset needs one more
@@ -234,6 +242,7 @@ def cia402_object_dictionary(node_id: int = 1) -> ObjectDictionary:
         ("Manufacturer hardware version", 0x1009, VISIBLE_STRING, "const"),
         ("Manufacturer software version", 0x100A, VISIBLE_STRING, "const"),
         ("Producer heartbeat time", 0x1017, UNSIGNED16, "rw"),
+        ("Abort connection option code", 0x6007, INTEGER16, "rw"),
         ("Error code", 0x603F, UNSIGNED16, "ro"),
         ("Controlword", 0x6040, UNSIGNED16, "rw"),
         ("Statusword", 0x6041, UNSIGNED16, "ro"),
@@ -253,6 +262,10 @@ def cia402_object_dictionary(node_id: int = 1) -> ObjectDictionary:
     for s, n in enumerate(("Vendor-ID", "Product code", "Revision number", "Serial number"), 1):
         ident.add_member(_var(n, 0x1018, UNSIGNED32, "ro", s))
     od.add_object(ident)
+    consumer = ODArray("Consumer heartbeat time", 0x1016)
+    consumer.add_member(_var("Number of entries", 0x1016, UNSIGNED8, "const", 0, 1))
+    consumer.add_member(_var("Consumer heartbeat time 1", 0x1016, UNSIGNED32, "rw", 1))
+    od.add_object(consumer)
     _pdo_records(od, 0x1400, 0x1600, 0x200, node_id, "RPDO")
     _pdo_records(od, 0x1800, 0x1A00, 0x180, node_id, "TPDO")
     return od
@@ -346,6 +359,8 @@ class CanopenSpindle:
         #: longest wait for a state change (s), on top of BaseNode402's own 0.8 s per attempt
         self.state_timeout = STATE_TIMEOUT
         self._tx_error: str | None = None
+        self._beat = None  # dentical's heartbeat, while the drive watches it
+        self._watching = False
         self._lock = threading.Lock()  # one writer of the RPDO at a time (loop vs close)
         self._rpdo1 = node.rpdo[1]
         self._cw = self._rpdo1[0x6040]
@@ -359,7 +374,8 @@ class CanopenSpindle:
     def connect(cls, address: CanAddress, *, bitrate: int | None = None, mode: str = "pv",
                 enable: bool = False, gear_ratio: float = 1.0, counts_per_rpm: float = 1.0,
                 max_rpm: float = DEFAULT_MAX_RPM, period: float = 0.002,
-                stale_after: float | None = None, heartbeat: float = 0.1) -> CanopenSpindle:
+                stale_after: float | None = None, heartbeat: float = 0.1,
+                watchdog: float = 0.1, master_id: int = MASTER_ID) -> CanopenSpindle:
         """Open the bus, check and set up the drive; with ``enable``, run it to operation enabled.
 
         Parameters
@@ -378,12 +394,21 @@ class CanopenSpindle:
             As the class parameters.
         heartbeat : float
             Producer heartbeat asked of the drive (s; 0 leaves 0x1017 alone).
+        watchdog : float
+            The drive's own watchdog on dentical (s, 0.003–60; 0 = none): dentical sends a
+            heartbeat (COB-ID 0x700 + ``master_id``) every quarter of it, and the drive, told
+            to expect one (0x1016) and to fault when it misses it (0x6007 = 1), stops the
+            motor by itself if dentical dies, hangs or loses the bus
+            (docs/hardware-spindle.md#the-drives-watchdog).
+        master_id : int
+            The node ID dentical's heartbeat carries (1–127, not the drive's).
 
         Raises
         ------
         DeviceError
             The bus cannot be opened, the node does not answer (within ≈ 0.6 s), is not a
-            CiA 402 drive, refuses the set-up, or does not reach the requested state.
+            CiA 402 drive, refuses the set-up or the watchdog, or does not reach the
+            requested state.
         InputError
             An unknown mode or a non-positive ratio.
         """
@@ -393,6 +418,11 @@ class CanopenSpindle:
                         ("max_rpm", max_rpm), ("period", period)):
             if not (math.isfinite(v) and v > 0):
                 raise InputError(f"{name} {v!r}: must be a positive number")
+        if not (watchdog == 0 or 0.003 <= watchdog <= 60.0):
+            raise InputError(f"spindle watchdog {watchdog!r} s: 0 (none) or 0.003 to 60 s")
+        if not 1 <= int(master_id) <= 127 or int(master_id) == address.node:
+            raise InputError(f"master node ID {master_id!r}: 1 to 127, not the drive's "
+                             f"({address.node})")
         network = canopen.Network()
         # the receive thread checks for shutdown this often (s): close() takes at most that long
         network.NOTIFIER_CYCLE = 0.1
@@ -410,6 +440,7 @@ class CanopenSpindle:
             self = cls(network, node, address, rated, gear_ratio=gear_ratio,
                        counts_per_rpm=counts_per_rpm, max_rpm=max_rpm, period=period,
                        stale_after=stale_after)
+            self._watch(watchdog, int(master_id))
             self._start(mode)
             if enable:
                 self.enable()
@@ -420,6 +451,43 @@ class CanopenSpindle:
             else:
                 network.disconnect()
             raise
+
+    def _watch(self, watchdog: float, master_id: int) -> None:
+        """Start dentical's heartbeat and make the drive fault when it stops (SDO)."""
+        if watchdog <= 0:
+            return
+        ms = max(3, round(watchdog * 1000))
+        # python-can sends it from its own thread, or the kernel's (socketcan's broadcast
+        # manager): never late because the loop is busy, and gone with the process
+        self._beat = self.network.send_periodic(0x700 + master_id, b"\x05", ms / 4000.0)
+        where = self.address
+        for index, sub, value, what in (
+                (0x6007, None, ABORT_CONNECTION_FAULT, "abort connection option code"),
+                (0x1016, 1, (master_id << 16) | ms, "consumer heartbeat time")):
+            try:
+                obj = self.node.sdo[index] if sub is None else self.node.sdo[index][sub]
+                obj.raw = value
+            except SdoAbortedError as exc:
+                raise DeviceError(
+                    f"{where}: refuses its watchdog on dentical, 0x{index:04X} {what} ({exc}): "
+                    "without it the motor would keep turning if dentical stopped; a drive "
+                    "that has none needs --spindle-watchdog 0 (docs/hardware-spindle.md)") from None
+            except SdoCommunicationError:
+                raise DeviceError(f"{where}: stopped answering while setting its watchdog "
+                                  f"(0x{index:04X})") from None
+        self._watching = True
+
+    def _unwatch(self) -> None:
+        """Tell the drive to stop watching, then stop the heartbeat (a clean exit is no fault)."""
+        if self._watching:
+            self._watching = False
+            try:
+                self.node.sdo[0x1016][1].raw = 0
+            except (SdoAbortedError, SdoCommunicationError):
+                pass  # a drive gone or refusing: it faults, as it would if we had died
+        if self._beat is not None:
+            beat, self._beat = self._beat, None
+            beat.stop()
 
     def _start(self, mode: str) -> None:
         """NMT operational, wait for the first TPDO, select the mode."""
@@ -561,7 +629,7 @@ class CanopenSpindle:
                     raise DeviceError(
                         f"{where}: stuck in {state_name(sw).lower()} (statusword 0x{sw:04X}) "
                         f"on the way to {target.lower()}"
-                        + (f"; {self._fault_text()}" if node.is_faulted() else
+                        + (f"; {self._fault_text(self._error_code())}" if node.is_faulted() else
                            " (is the power stage supplied and the enable input set?)")) from None
             except ValueError as exc:  # an illegal transition, e.g. out of a fault
                 raise DeviceError(f"{where}: {exc}") from None
@@ -607,6 +675,13 @@ class CanopenSpindle:
             "fault": self._fault_text(code) if sw & 0x4F in (0x08, 0x0F) else None,
         }
 
+    def _error_code(self) -> int | None:
+        """0x603F by SDO, or None if the drive does not say (for a message: never raises)."""
+        try:
+            return self._sdo(0x603F)
+        except DeviceError:
+            return None
+
     def _sdo(self, index: int, sub: int | None = None):
         try:
             v = self.node.sdo[index] if sub is None else self.node.sdo[index][sub]
@@ -640,10 +715,14 @@ class CanopenSpindle:
                         "SWITCH ON DISABLED", "FAULT", "NOT READY TO SWITCH ON"):
                     time.sleep(0.002)
                 self.network.sync.stop()
+                self._unwatch()
                 self.node.nmt.state = "PRE-OPERATIONAL"
         except (can.CanError, OSError):
             pass  # the bus is gone: nothing more to tell the drive
         finally:
+            if self._beat is not None:
+                self._beat.stop()
+                self._beat = None
             if self._own:
                 self.network.disconnect()
 

@@ -47,6 +47,11 @@ trf_option = click.option(
     help="Tool frame in the flange frame, as SetTrf values (mm, deg).",
 )
 
+spindle_watchdog_option = click.option(
+    "--spindle-watchdog", type=click.FloatRange(0.0, 60.0), default=0.1, show_default=True,
+    metavar="S", help="The drive faults, stopping the motor, if dentical's CAN heartbeat stops "
+                      "for this long (0x1016, 0x6007); 0 for a drive that cannot watch.")
+
 
 #: a random seed: numpy takes any non-negative integer; 32 bits are plenty and print well
 SEED = click.IntRange(0, 2**32 - 1)

@@ -13,6 +13,7 @@ from dentical.commands._common import (
     json_option,
     make_table,
     output_option,
+    spindle_watchdog_option,
     warn,
 )
 from dentical.commands._tuning import rotation_extra_options, rotation_options, tuning_options
@@ -32,6 +33,7 @@ FAULTS = ("force-spike", "sensor-dropout", "robot-error")
 @click.option("--spindle", default=None, metavar="can:IFACE:CHANNEL:NODE|sim",
               help="The spindle drive with real devices (CiA 402 over CANopen), or 'sim' for a "
                    "simulated motor; required to drill on the rig.")
+@spindle_watchdog_option
 @click.option("--yes", is_flag=True, help="Do not ask before the real arm moves.")
 @click.option("--mode", type=click.Choice(["drag", "drill"]), default="drag", show_default=True,
               help="drag: all six axes follow the hand. drill: self-aligning pecking with the "
@@ -68,7 +70,7 @@ FAULTS = ("force-spike", "sensor-dropout", "robot-error")
               help="Record this run in the file logbook under the file ID (a retired file is "
                    "refused); the simulated file starts with the damage recorded for it.")
 @logbook_option
-def run(sim, robot, ft, ft_http_port, spindle, yes, mode, duration, seed, profile, rate,
+def run(sim, robot, ft, ft_http_port, spindle, spindle_watchdog, yes, mode, duration, seed, profile, rate,
         no_reverse, realtime, log_path, log_every,
         inject, mass, damping, deadband, threshold_mA, debounce_ms, reverse_deg, reverse_ms,
         max_reversals, window_s, force_limit, as_json, output, file_id, logbook_path):
@@ -114,8 +116,12 @@ def run(sim, robot, ft, ft_http_port, spindle, yes, mode, duration, seed, profil
     for note in cfg.notes:
         warn(note)
     if real:
-        return _run_real(cfg, prof, robot, ft, ft_http_port, spindle or "sim", yes, log_path,
-                         as_json, output, file_id, logbook_path)
+        from dentical.runtime.devices import DeviceOptions
+
+        return _run_real(cfg, prof, DeviceOptions(robot=robot, ft=ft, ft_http_port=ft_http_port,
+                                                  spindle=spindle or "sim",
+                                                  spindle_watchdog=spindle_watchdog),
+                         yes, log_path, as_json, output, file_id, logbook_path)
     from dentical.runtime.session import simulate, simulate_logged
 
     book = _open_logbook(file_id, logbook_path, {"--log": log_path, "-o": output})
@@ -181,14 +187,14 @@ def _require_calibration(prof) -> None:
     prof.require_gravity()
 
 
-def _run_real(cfg, prof, robot, ft, ft_http_port, spindle, yes, log_path, as_json, output,
-              file_id=None, logbook_path=None):
+def _run_real(cfg, prof, options, yes, log_path, as_json, output, file_id=None,
+              logbook_path=None):
     """Confirm, connect, run the loop on the rig, report; exit 3 on a safety stop."""
     from dentical.kinematics.robot import meca500_r3
-    from dentical.runtime.devices import DeviceOptions, jitter_figures, open_rig
+    from dentical.runtime.devices import jitter_figures, open_rig
     from dentical.runtime.session import run_on_rig
 
-    options = DeviceOptions(robot=robot, ft=ft, ft_http_port=ft_http_port, spindle=spindle)
+    robot, spindle = options.robot, options.spindle
     book = _open_logbook(file_id, logbook_path, {"--log": log_path, "-o": output})
     trf = prof.require_axis().settrf_mm_deg
     try:

@@ -13,6 +13,7 @@ from dentical.commands._common import (
     json_option,
     make_table,
     output_option,
+    spindle_watchdog_option,
     warn,
 )
 
@@ -101,16 +102,23 @@ def spindle() -> None:
               help="Also enable the drive and turn the file at RPM (negative reverses).")
 @click.option("--seconds", type=float, default=1.0, show_default=True, metavar="S",
               help="How long --spin turns (s).")
+@click.option("--reset-fault", is_flag=True,
+              help="Clear a drive fault (controlword 0x80) once its cause is fixed; the drive "
+                   "is left disabled, not turning.")
+@spindle_watchdog_option
 @click.option("--yes", is_flag=True, help="Spin without asking for confirmation.")
 @json_option
 @output_option()
-def check(can_address, node, bitrate, gear_ratio, spin_rpm, seconds, yes, as_json, output):
+def check(can_address, node, bitrate, gear_ratio, spin_rpm, seconds, reset_fault,
+          spindle_watchdog, yes, as_json, output):
     """Identity, CiA 402 state, mode, speed and current of the drive at --can/--node.
 
     Reads the identity (0x1018, 0x1008-0x100A), the state machine's state, the operation mode,
     the actual velocity and current (0x6078 as a share of the rated current 0x6075), and the
     fault, if any. Nothing moves unless --spin is given (and confirmed, or --yes): then the
     drive is enabled, turns at --spin rpm for --seconds, and the mean current is reported.
+    --reset-fault clears a drive fault first (after its cause is fixed); the drive stays
+    disabled. While connected, the drive watches dentical's heartbeat (--spindle-watchdog).
 
     \b
     Examples:
@@ -130,14 +138,20 @@ def check(can_address, node, bitrate, gear_ratio, spin_rpm, seconds, yes, as_jso
         if not yes:
             click.confirm(f"Enable the drive at {address} and turn the file at {spin_rpm:g} rpm "
                           f"for {seconds:g} s?", abort=True, err=True)
-    with be.CanopenSpindle.connect(address, bitrate=bitrate, gear_ratio=gear_ratio) as drive:
+    with be.CanopenSpindle.connect(address, bitrate=bitrate, gear_ratio=gear_ratio,
+                                   watchdog=spindle_watchdog) as drive:
         ident = drive.identity()
         status = drive.status()
+        cleared = None
+        if reset_fault and status["fault"]:
+            cleared = status["fault"]
+            drive.fault_reset()  # a fault whose cause remains: one line, exit 3
+            status = drive.status()
         if status["fault"] and spin_rpm is not None:
             from dentical.errors import DeviceError
 
-            raise DeviceError(f"{status['fault']}: not spinning a faulted drive (clear the fault "
-                              "at the drive, then check again)")
+            raise DeviceError(f"{status['fault']}: not spinning a faulted drive (fix its cause, "
+                              "then check again with --reset-fault)")
         spun = spin(drive, spin_rpm, seconds) if spin_rpm is not None else None
     doc = {
         "interface": address.interface, "channel": address.channel, "node": address.node,
@@ -149,6 +163,7 @@ def check(can_address, node, bitrate, gear_ratio, spin_rpm, seconds, yes, as_jso
         "statusword": _hex(status["statusword"], 4),
         "error_code": _hex(status["error_code"], 4),
         "gear_ratio": gear_ratio,
+        "fault_cleared": cleared,
         "spin": spun,
         "units": {"velocity_rpm": "rpm at the file", "current_A": "A",
                   "rated_current_A": "A", "torque_permille": "‰ of the rated torque (0x6076)"},
@@ -176,6 +191,8 @@ def check(can_address, node, bitrate, gear_ratio, spin_rpm, seconds, yes, as_jso
             ("torque [‰ rated]", doc["torque_permille"]),
             ("fault", doc["fault"] or "none"),
         ]
+        if cleared:
+            rows.append(("fault cleared", cleared))
         if spun:
             rows += [("spin [rpm]", f"{spin_rpm:g} for {seconds:g} s"),
                      ("mean velocity [rpm]", fmt(spun["mean_rpm"], 1)),

@@ -65,12 +65,16 @@ class DeviceOptions:
         Its web server's port (``netftapi2.xml``).
     spindle : str
         ``can:INTERFACE:CHANNEL:NODE``, ``can:CHANNEL:NODE``, or ``sim``.
+    spindle_watchdog : float
+        The drive's watchdog on dentical's heartbeat (s; 0 = none), see
+        :meth:`~dentical.backends.spindle_canopen.CanopenSpindle.connect`.
     """
 
     robot: str
     ft: str
     ft_http_port: int = 80
     spindle: str = "sim"
+    spindle_watchdog: float = 0.1
 
 
 class GuardedSensor:
@@ -279,6 +283,7 @@ def open_rig(options: DeviceOptions, robot: SerialRobot, trf_mm_deg, *, rate: fl
             from dentical.backends.spindle_canopen import CanopenSpindle, parse_spindle_spec
 
             spindle = CanopenSpindle.connect(parse_spindle_spec(options.spindle), enable=True,
+                                             watchdog=options.spindle_watchdog,
                                              period=min(0.01, 1.0 / rate))
             spindle_desc = str(options.spindle)
         stack.callback(spindle.close)

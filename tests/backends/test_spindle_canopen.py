@@ -203,6 +203,54 @@ def test_close_disables_and_leaves_preoperational(connect, drive):
     sp.close()  # twice is harmless
 
 
+def test_the_drive_watches_dentical_and_stops_the_motor_when_it_dies(connect, drive):
+    sp = connect(enable=True, watchdog=0.1)
+    assert drive._get(0x1016, 1) == (127 << 16) | 100 and drive._get(0x6007) == 1
+    sp.command_rpm(300.0)
+    wait_for(lambda: drive.motor.rpm > 250.0)
+    time.sleep(0.3)  # heartbeats every 25 ms: no false alarm while dentical lives
+    assert drive.state == "OPERATION ENABLED" and drive.watchdog_fired_at is None
+    # what a killed process leaves: the heartbeat stops, and nothing else is said
+    sp._beat.stop()
+    t_dead = time.perf_counter()
+    wait_for(lambda: drive.state == "FAULT", timeout=0.5)
+    # 100 ms after the last heartbeat, which went out up to 25 ms before the stop
+    assert 0.1 - 0.025 - 0.005 <= drive.watchdog_fired_at - t_dead < 0.1 + 0.05
+    assert drive.fault_code == 0x8130
+    wait_for(lambda: abs(drive.motor.rpm) < 5.0)  # the fault reaction stopped the motor
+    fault = wait_for(lambda: sp.read().fault)
+    assert "drive fault 0x8130 (communication)" in fault
+
+
+def test_a_clean_close_is_no_fault(connect, drive):
+    sp = connect(enable=True, watchdog=0.05)
+    sp.command_rpm(200.0)
+    sp.close()
+    assert drive._get(0x1016, 1) == 0  # told to stop watching before the heartbeat stopped
+    time.sleep(0.2)
+    assert drive.state == "SWITCH ON DISABLED" and drive.watchdog_fired_at is None
+
+
+def test_a_drive_without_a_watchdog_is_refused_unless_asked(channel):
+    with FakeCia402Drive(channel, NODE, spindle=QUIET, watchdog=False):
+        with pytest.raises(DeviceError) as err:
+            CanopenSpindle.connect(CanAddress("virtual", channel, NODE))
+        msg = str(err.value)
+        assert "0x6007" in msg and "--spindle-watchdog 0" in msg and "\n" not in msg
+        with CanopenSpindle.connect(CanAddress("virtual", channel, NODE), watchdog=0,
+                                    enable=True) as sp:
+            assert sp.read().fault is None
+
+
+@pytest.mark.parametrize(("kw", "fragment"), [
+    ({"watchdog": 0.001}, "watchdog"), ({"watchdog": -1.0}, "watchdog"),
+    ({"master_id": NODE}, "master node ID"), ({"master_id": 128}, "master node ID"),
+])
+def test_watchdog_settings_are_checked(channel, kw, fragment):
+    with pytest.raises(InputError, match=fragment):
+        CanopenSpindle.connect(CanAddress("virtual", channel, NODE), **kw)
+
+
 def test_a_missing_node_fails_fast_and_clearly(channel):
     t0 = time.monotonic()
     with pytest.raises(DeviceError) as err:

@@ -85,6 +85,36 @@ def test_spin_refused_on_a_faulted_drive(run, drive):
     assert 0x0F not in drive.controlwords
 
 
+def test_reset_fault_clears_a_fault_and_leaves_the_drive_disabled(run, drive):
+    drive.fault(0x8130)  # what a crashed session leaves: the heartbeat missed
+    r = run("spindle", "check", *can(drive), "--reset-fault", "--json")
+    assert r.exit_code == 0, r.output
+    doc = json.loads(r.stdout)
+    assert doc["fault"] is None and "0x8130 (communication)" in doc["fault_cleared"]
+    assert doc["state"] == "SWITCH ON DISABLED" and drive.state == "SWITCH ON DISABLED"
+    assert 0x0F not in drive.controlwords  # never enabled
+
+
+def test_reset_fault_on_a_lasting_cause_is_one_line(run, drive):
+    drive.fault(0x2310, persists=True)
+    r = run("spindle", "check", *can(drive), "--reset-fault")
+    assert r.exit_code == 3
+    text = r.stderr.strip()
+    assert "stuck in fault" in text and "drive fault 0x2310" in text and "\n" not in text
+
+
+def test_a_drive_that_cannot_watch_needs_the_watchdog_off(run):
+    channel = f"dentical-cli-{uuid.uuid4().hex[:8]}"
+    with FakeCia402Drive(channel, NODE, spindle=QUIET, watchdog=False) as d:
+        r = run("spindle", "check", *can(d))
+        assert r.exit_code == 3
+        text = r.stderr.strip()
+        assert "refuses its watchdog on dentical" in text and "\n" not in text
+        assert "--spindle-watchdog 0" in text
+        r = run("spindle", "check", *can(d), "--spindle-watchdog", "0", "--json")
+        assert r.exit_code == 0, r.output
+
+
 def test_a_missing_node_fails_in_one_line_within_5_s(run):
     t0 = time.monotonic()
     r = run("spindle", "check", "--can", f"virtual:nobody-{uuid.uuid4().hex[:6]}", "--node", "7")

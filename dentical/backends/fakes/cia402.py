@@ -21,6 +21,10 @@ What it implements, and what not:
   advertises both); the target applies at once in both (SYNC is not waited for);
 * TPDOs of transmission type 254/255 only: sent every event timer and at once when the
   statusword changes; RPDOs apply on reception. Only in NMT operational, as on a drive;
+* a heartbeat consumer (0x1016, one producer) with the abort connection option code 0x6007:
+  once the producer's first heartbeat came, missing it for the time set makes the drive act
+  as 0x6007 says (1 fault 0x8130, 2 disable voltage, 3 quick stop); ``watchdog=False`` builds
+  a drive without either object;
 * test hooks: :meth:`fault` (statusword fault bit, 0x603F, 0x1001 and an EMCY),
   :meth:`set_load` (a load torque on the motor), :meth:`silence` / :meth:`resume` (the node
   stops answering: no SDO, PDO nor heartbeat).
@@ -122,12 +126,14 @@ class FakeCia402Drive:
         Motor step and PDO scheduling period (s).
     device_name : str
         0x1008.
+    watchdog : bool
+        Whether the drive has 0x1016 and 0x6007 (a heartbeat consumer).
     """
 
     def __init__(self, channel: str = "dentical-cia402", node_id: int = 1, *,
                  interface: str = "virtual", rated_current: float = 2.0,
                  spindle: SpindleParams | None = None, seed: int = 0, tick: float = 0.001,
-                 device_name: str = "dentical fake CiA 402 drive"):
+                 device_name: str = "dentical fake CiA 402 drive", watchdog: bool = True):
         import numpy as np
 
         self.channel, self.interface, self.node_id = channel, interface, int(node_id)
@@ -152,7 +158,15 @@ class FakeCia402Drive:
         self._pdo_dirty = True
         self._due: dict[int, float] = {}
         self._sent_sw = -1
+        self._hb_producer: int | None = None  # the node ID watched (0x1016), or None
+        self._hb_time = 0.0  # s
+        self._hb_seen: float | None = None  # perf_counter of its last heartbeat
+        #: perf_counter time the watchdog fired, or None
+        self.watchdog_fired_at: float | None = None
         od = cia402_object_dictionary(self.node_id)
+        if not watchdog:
+            del od[0x1016]
+            del od[0x6007]
         for index, value in ((0x1000, DEVICE_TYPE), (0x1008, device_name),
                              (0x1009, "sim-1"), (0x100A, f"dentical {__version__}"),
                              (0x6502, SUPPORTED_MODES), (0x1017, 0)):
@@ -168,6 +182,10 @@ class FakeCia402Drive:
         self._put(0x6041, STATUSWORDS[self.state])
         for index in (0x6061, 0x606C, 0x6077, 0x6078, 0x60FF, 0x6040, 0x603F, 0x1001, 0x6060):
             self._put(index, 0)
+        if watchdog:
+            self._put(0x6007, 1)
+            self._put(0x1016, 1, 0)
+            self._put(0x1016, 0, 1)
 
     # --- life cycle -----------------------------------------------------------------------------
 
@@ -247,6 +265,8 @@ class FakeCia402Drive:
     def _put(self, index: int, value, sub: int = 0) -> None:
         """Store a value the drive itself updates (no write callbacks, no access check)."""
         obj = self.node.object_dictionary[index]
+        if not isinstance(obj, canopen.objectdictionary.ODVariable):
+            obj = obj[sub]
         self.node.data_store.setdefault(index, {})[sub] = obj.encode_raw(value)
 
     def _get(self, index: int, sub: int = 0):
@@ -277,8 +297,37 @@ class FakeCia402Drive:
                     self._put(0x6061, mode)
             elif index == 0x60FF:
                 self.target = struct.unpack("<l", data)[0]
+            elif index == 0x1016 and subindex == 1:
+                self._consume(struct.unpack("<I", data)[0])
             elif 0x1400 <= index <= 0x1BFF:
                 self._pdo_dirty = True  # the master maps PDOs: read them again, once stored
+
+    def _consume(self, value: int) -> None:
+        """0x1016:1 written: watch node ``value >> 16`` for ``value & 0xFFFF`` ms (0: none)."""
+        if self._hb_producer is not None:
+            self.network.unsubscribe(0x700 + self._hb_producer, self._on_heartbeat)
+        producer, ms = (value >> 16) & 0xFF, value & 0xFFFF
+        self._hb_seen = None  # monitoring starts with the first heartbeat (CiA 301)
+        if producer and ms:
+            self._hb_producer, self._hb_time = producer, ms / 1000.0
+            self.network.subscribe(0x700 + producer, self._on_heartbeat)
+        else:
+            self._hb_producer = None
+
+    def _on_heartbeat(self, can_id: int, data, timestamp) -> None:
+        self._hb_seen = time.perf_counter()
+
+    def _heartbeat_missed(self, now: float) -> None:
+        """The watched heartbeat is overdue: act as 0x6007 says (called with the lock held)."""
+        self._hb_seen = None  # once per loss; a heartbeat again re-arms it
+        self.watchdog_fired_at = now
+        action = self._get(0x6007)
+        if action == 1:
+            self.fault(0x8130)
+        elif action == 2:
+            self.state = "SWITCH ON DISABLED"
+        elif action == 3 and self.state == "OPERATION ENABLED":
+            self.state = "QUICK STOP ACTIVE"
 
     def _on_rpdo(self, pdo) -> None:
         if self.silent or not pdo.enabled or self.node.nmt.state != "OPERATIONAL":
@@ -313,6 +362,9 @@ class FakeCia402Drive:
                 self._pdo_dirty = False
                 self.node.tpdo.read(from_od=False)
                 self.node.rpdo.read(from_od=False)
+            seen = self._hb_seen
+            if self._hb_producer is not None and seen is not None and now - seen > self._hb_time:
+                self._heartbeat_missed(now)
             driving = self.state == "OPERATION ENABLED" and self.mode in (3, 9)
             self.motor.command(self.target if driving else 0.0)
             current = self.motor.step(max(dt, 1e-6), self.load)
