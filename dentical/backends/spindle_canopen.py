@@ -12,11 +12,17 @@ How a 500 Hz loop uses it
   one) opens the bus, checks that the node is a CiA 402 drive, reads the rated current (0x6075),
   maps the process data to PDOs, starts the node, selects the mode and, with ``enable=True``,
   runs the state machine to *operation enabled*.
-* :meth:`read` never touches the bus: the drive sends statusword, velocity and current in TPDO1
+* :meth:`read` does not wait for the bus: the drive sends statusword, velocity and current in TPDO1
   every ``period`` (2 ms by default); python-canopen's receive thread decodes each one into a
   ready :class:`~dentical.backends.base.SpindleState`, and ``read`` returns the latest (median
   0.2 µs in a tight loop, 2 µs at a 500 Hz pace, p99 7 µs). If no TPDO1 came for
-  ``stale_after`` seconds, ``read().fault`` names the lost link.
+  ``stale_after`` seconds, ``read().fault`` names the lost link. It sends one frame only to
+  repeat a stop the statusword has not confirmed after 20 ms.
+* The drive watches dentical: a heartbeat thread sends COB-ID 0x700 + 127 every 25 ms, and
+  the drive, configured at connection (0x1016 consumer heartbeat, 0x6007 = 1), faults and
+  stops the motor 100 ms after it stops. It stops when the process dies, and also when, with
+  the motor allowed to turn (from :meth:`command_rpm` to :meth:`stop`), neither ``read`` nor
+  ``command_rpm`` was called for ``hang_after`` (0.25 s): a hung loop.
 * :meth:`command_rpm` sends one RPDO (controlword and target velocity in one frame) and does not
   wait for an answer: one CAN frame per call (median ≈ 55 µs, p99 ≈ 0.15 ms at 500 Hz against
   the fake on the virtual bus of a 2-core machine; the receive threads share the interpreter).
@@ -29,9 +35,9 @@ cached reading, which is replaced whole (one attribute assignment), never mutate
 
 Where python-canopen's CiA 402 support is used, and where it falls short
 ------------------------------------------------------------------------
-Used as is: :class:`canopen.profiles.p402.BaseNode402` for the state machine
-(``node.state = "OPERATION ENABLED"`` walks 0x06 → 0x07 → 0x0F from any state and checks the
-statusword after each step), the operation mode (``node.op_mode``), the PDO bookkeeping
+Used as is: :class:`canopen.profiles.p402.BaseNode402` for the state machine out of a fault
+(``node.state = "SWITCH ON DISABLED"`` walks there from any state and checks the statusword
+after each step), the operation mode (``node.op_mode``), the PDO bookkeeping
 (``setup_402_state_machine``: controlword and mode go out in RPDOs, statusword and mode display
 come back in TPDOs), and its state and controlword tables (``State402``). Where it falls short:
 
@@ -51,6 +57,11 @@ come back in TPDOs), and its state and controlword tables (``State402``). Where 
    operation*) instead of ``node.state = "SWITCHED ON"``, which waits for the statusword.
 5. BaseNode402 has no notion of current, velocity units, the drive's fault code or a lost
    link: the unit conversion, the EMCY listener and the staleness check are here.
+6. ``node.state = "OPERATION ENABLED"`` walks through FAULT too: a fault that appears while
+   the drive is being enabled is reset (0x80) on the way and the motor enabled after it, its
+   cause unseen. :meth:`enable` therefore sends 0x06, 0x07, 0x0F itself, each once the
+   statusword shows the state before, and raises on a fault. BaseNode402's walk remains for
+   :meth:`fault_reset`, whose purpose is the reset.
 
 Units (SI and rpm at the interface, the drive's units only inside this module)
 ------------------------------------------------------------------------------
@@ -65,6 +76,7 @@ Units (SI and rpm at the interface, the drive's units only inside this module)
 
 from __future__ import annotations
 
+import contextlib
 import logging
 import math
 import struct
@@ -299,8 +311,51 @@ def describe_error(code: int) -> str:
 # --- the backend -------------------------------------------------------------------------------
 
 
-#: how long close() waits for the drive to report itself disabled (s)
+#: how long close() waits for the drive to report itself disabled (s), twice at most
 CLOSE_WAIT = 0.2
+#: a stop the statusword does not confirm within this (s) is sent again by read()
+STOP_CONFIRM = 0.02
+#: the enable walk: in this state, send this controlword (CiA 402's transitions 2, 3, 4; out of
+#: quick stop active, 12 to switch on disabled first)
+_ENABLE_STEPS = {"SWITCH ON DISABLED": 0x06, "READY TO SWITCH ON": 0x07, "SWITCHED ON": 0x0F,
+                 "QUICK STOP ACTIVE": 0x00}
+
+
+class _Heartbeat:
+    """dentical's heartbeat to the drive, from a thread of its own.
+
+    It beats every ``period`` (COB-ID ``cob_id``, one byte 0x05: operational) while the process
+    lives, except once the caller, with ``armed`` set (the motor may turn), has not set
+    ``kicked`` (``time.monotonic()``) for ``hang_after``: then it falls silent for good, and the
+    drive, missing it, faults (docs/hardware-spindle.md#the-drives-watchdog). A failed send is
+    counted in ``errors`` and the next beat tries again: one lost frame is not a silence.
+    """
+
+    def __init__(self, network, cob_id: int, period: float, hang_after: float):
+        self.kicked = time.monotonic()
+        self.armed = False
+        self.silenced = False
+        self.errors = 0
+        self.hang_after = float(hang_after)
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, args=(network, cob_id, float(period)),
+                                        name="dentical-heartbeat", daemon=True)
+        self._thread.start()
+
+    def _run(self, network, cob_id: int, period: float) -> None:
+        while not self._stop.is_set():
+            if self.armed and time.monotonic() - self.kicked > self.hang_after:
+                self.silenced = True  # latched: a caller that wakes up again is not trusted
+            if not self.silenced:
+                try:
+                    network.send_message(cob_id, b"\x05")
+                except (can.CanError, OSError, RuntimeError):
+                    self.errors += 1
+            self._stop.wait(period)
+
+    def stop(self) -> None:
+        self._stop.set()
+        self._thread.join(1.0)
 
 
 class CanopenSpindle:
@@ -359,8 +414,9 @@ class CanopenSpindle:
         #: longest wait for a state change (s), on top of BaseNode402's own 0.8 s per attempt
         self.state_timeout = STATE_TIMEOUT
         self._tx_error: str | None = None
-        self._beat = None  # dentical's heartbeat, while the drive watches it
+        self._beat: _Heartbeat | None = None  # dentical's heartbeat, while the drive watches it
         self._watching = False
+        self._stop_sent: float | None = None  # when an unconfirmed stop was last sent
         self._lock = threading.Lock()  # one writer of the RPDO at a time (loop vs close)
         self._rpdo1 = node.rpdo[1]
         self._cw = self._rpdo1[0x6040]
@@ -375,7 +431,8 @@ class CanopenSpindle:
                 enable: bool = False, gear_ratio: float = 1.0, counts_per_rpm: float = 1.0,
                 max_rpm: float = DEFAULT_MAX_RPM, period: float = 0.002,
                 stale_after: float | None = None, heartbeat: float = 0.1,
-                watchdog: float = 0.1, master_id: int = MASTER_ID) -> CanopenSpindle:
+                watchdog: float = 0.1, master_id: int = MASTER_ID,
+                hang_after: float = 0.25) -> CanopenSpindle:
         """Open the bus, check and set up the drive; with ``enable``, run it to operation enabled.
 
         Parameters
@@ -398,8 +455,12 @@ class CanopenSpindle:
             The drive's own watchdog on dentical (s, 0.003–60; 0 = none): dentical sends a
             heartbeat (COB-ID 0x700 + ``master_id``) every quarter of it, and the drive, told
             to expect one (0x1016) and to fault when it misses it (0x6007 = 1), stops the
-            motor by itself if dentical dies, hangs or loses the bus
+            motor by itself if dentical dies or loses the bus, or, while the motor may turn
+            (from :meth:`command_rpm` to :meth:`stop`), if the caller stops calling
+            :meth:`read` or :meth:`command_rpm` for ``hang_after``
             (docs/hardware-spindle.md#the-drives-watchdog).
+        hang_after : float
+            See ``watchdog`` (s); default 0.25 s, over a hundred 2 ms ticks.
         master_id : int
             The node ID dentical's heartbeat carries (1–127, not the drive's).
 
@@ -440,26 +501,26 @@ class CanopenSpindle:
             self = cls(network, node, address, rated, gear_ratio=gear_ratio,
                        counts_per_rpm=counts_per_rpm, max_rpm=max_rpm, period=period,
                        stale_after=stale_after)
-            self._watch(watchdog, int(master_id))
+            self._watch(watchdog, int(master_id), float(hang_after))
             self._start(mode)
             if enable:
                 self.enable()
             return self
-        except BaseException:
+        except BaseException as exc:
             if self is not None:
                 self.close()
             else:
                 network.disconnect()
+            if isinstance(exc, (can.CanError, RuntimeError)) and not isinstance(exc, DeviceError):
+                raise DeviceError(f"{address}: the bus failed during the set-up: {exc}") from None
             raise
 
-    def _watch(self, watchdog: float, master_id: int) -> None:
+    def _watch(self, watchdog: float, master_id: int, hang_after: float) -> None:
         """Start dentical's heartbeat and make the drive fault when it stops (SDO)."""
         if watchdog <= 0:
             return
         ms = max(3, round(watchdog * 1000))
-        # python-can sends it from its own thread, or the kernel's (socketcan's broadcast
-        # manager): never late because the loop is busy, and gone with the process
-        self._beat = self.network.send_periodic(0x700 + master_id, b"\x05", ms / 4000.0)
+        self._beat = _Heartbeat(self.network, 0x700 + master_id, ms / 4000.0, hang_after)
         where = self.address
         for index, sub, value, what in (
                 (0x6007, None, ABORT_CONNECTION_FAULT, "abort connection option code"),
@@ -477,17 +538,22 @@ class CanopenSpindle:
                                   f"(0x{index:04X})") from None
         self._watching = True
 
-    def _unwatch(self) -> None:
-        """Tell the drive to stop watching, then stop the heartbeat (a clean exit is no fault)."""
-        if self._watching:
-            self._watching = False
-            try:
-                self.node.sdo[0x1016][1].raw = 0
-            except (SdoAbortedError, SdoCommunicationError):
-                pass  # a drive gone or refusing: it faults, as it would if we had died
-        if self._beat is not None:
+    def _unwatch(self, disabled: bool) -> None:
+        """End the heartbeat; tell the drive to stop watching first only if it is ``disabled``.
+
+        A drive that did not confirm it stopped keeps watching: the silence that follows makes
+        it fault and stop by itself.
+        """
+        try:
+            if self._watching and disabled:
+                self._watching = False
+                with contextlib.suppress(SdoAbortedError, SdoCommunicationError, can.CanError,
+                                         OSError, RuntimeError):
+                    self.node.sdo[0x1016][1].raw = 0
+        finally:
             beat, self._beat = self._beat, None
-            beat.stop()
+            if beat is not None:
+                beat.stop()
 
     def _start(self, mode: str) -> None:
         """NMT operational, wait for the first TPDO, select the mode."""
@@ -495,6 +561,9 @@ class CanopenSpindle:
         self._target.raw = 0
         self._cw.raw = 0
         node.nmt.state = "OPERATIONAL"
+        # target 0 and disable voltage at once: a drive left enabled (by a crashed session or
+        # another tool) would otherwise keep turning at its old target until commanded
+        self._send()
         if node.tpdo[1].wait_for_reception(timeout=max(0.5, 20 * self.period)) is None:
             raise DeviceError(f"{where}: no PDO after NMT start (is the drive's PDO set-up "
                               "locked, or the bus overloaded?)")
@@ -531,12 +600,34 @@ class CanopenSpindle:
         """The latest speed (rpm at the file), current (A) and fault; never blocks.
 
         ``fault`` is the drive's (statusword fault bit, with its EMCY code), a lost link (no
-        TPDO1 for ``stale_after``), or a drive that left *operation enabled* on its own.
+        TPDO1 for ``stale_after``), a drive that left *operation enabled* on its own, or a
+        heartbeat fallen silent. Each call also tells the heartbeat the caller is alive, and
+        sends again a :meth:`stop` the drive has not confirmed (one frame, non-blocking).
         """
         s = self._state
-        if time.monotonic() - self._last_rx > self.stale_after:
+        now = time.monotonic()
+        beat = self._beat
+        if beat is not None:
+            beat.kicked = now
+            if beat.silenced:
+                return SpindleState(s.rpm, s.current, (
+                    f"{self.address}: dentical's heartbeat fell silent (no read() or "
+                    f"command_rpm() for over {beat.hang_after:g} s while the motor could "
+                    "turn): the drive's watchdog stops it"))
+        if now - self._last_rx > self.stale_after:
             return SpindleState(s.rpm, s.current, self._stale_message())
+        if self._stop_sent is not None and now - self._stop_sent > STOP_CONFIRM:
+            self._confirm_stop(now)
         return s
+
+    def _confirm_stop(self, now: float) -> None:
+        """A stop not yet confirmed by the statusword: send it again, or call it done."""
+        if self._statusword & 0x6F != 0x27:  # no longer operation enabled
+            self._stop_sent = None
+            return
+        with self._lock:
+            self._stop_sent = now
+            self._send()
 
     def command_rpm(self, rpm: float) -> None:
         """Target speed (rpm at the file, negative reverses), clamped to ±max_rpm; one RPDO.
@@ -554,6 +645,10 @@ class CanopenSpindle:
             raise InputError(f"rpm {rpm!r} is not finite")
         m = self.max_rpm
         r = m if r > m else -m if r < -m else r
+        beat = self._beat
+        if beat is not None:  # the motor may turn: the caller's silence now stops it
+            beat.kicked = time.monotonic()
+            beat.armed = True
         with self._lock:
             self._target.raw = round(r * self._scale)
             self._send()
@@ -561,14 +656,21 @@ class CanopenSpindle:
     def stop(self) -> None:
         """Target 0 and *disable operation* (the drive stops turning and holds no torque).
 
-        Non-blocking, one RPDO; it does not wait for the drive. :meth:`enable` turns it on again.
+        Non-blocking, one RPDO (tried three times if the bus refuses it); it does not wait for
+        the drive. Until the statusword shows the drive out of *operation enabled*, each
+        :meth:`read` after ``STOP_CONFIRM`` sends it again. :meth:`enable` turns it on again.
         """
         self._expect_enabled = False
         with self._lock:
             self._target.raw = 0
             if self._statusword & 0x4F != 0x08:  # a faulted drive stays faulted (no edge)
                 self._cw.raw = State402.CW_SWITCH_ON
-            self._send()
+            for _ in range(3):
+                if self._send():
+                    break
+        self._stop_sent = time.monotonic()
+        if self._beat is not None:
+            self._beat.armed = False  # nothing turns: a slow caller is no longer a hazard
 
     # --- state machine -------------------------------------------------------------------------
 
@@ -587,8 +689,39 @@ class CanopenSpindle:
                               "reset it first")
         with self._lock:
             self._target.raw = 0
-        self._transition("OPERATION ENABLED")
+        self._stop_sent = None
+        self._walk_to_enabled()
         self._expect_enabled = True
+
+    def _walk_to_enabled(self) -> None:
+        """0x06 → 0x07 → 0x0F, each once its state shows; a fault on the way is an error.
+
+        BaseNode402's ``state = "OPERATION ENABLED"`` would pass through a fault that appears
+        meanwhile by resetting it (0x80) and go on to enable the motor.
+        """
+        where = self.address
+        t_end = time.monotonic() + self.state_timeout
+        sent = None
+        while True:
+            sw = self._statusword
+            state = state_name(sw)
+            if state == "OPERATION ENABLED":
+                return
+            if state in ("FAULT", "FAULT REACTION ACTIVE"):
+                raise DeviceError(f"{where}: the drive faulted while being enabled "
+                                  f"({self._fault_text(self._error_code())}); not resetting it: "
+                                  "fix the cause, then spindle check --reset-fault")
+            step = _ENABLE_STEPS.get(state)
+            if step is not None and sent != state:
+                sent = state
+                with self._lock:
+                    self._cw.raw = step
+                    self._send()
+            if time.monotonic() > t_end:
+                raise DeviceError(f"{where}: stuck in {state.lower()} (statusword 0x{sw:04X}) "
+                                  "on the way to operation enabled (is the power stage supplied "
+                                  "and the enable input set?)")
+            time.sleep(0.002)
 
     def fault_reset(self) -> bool:
         """Clear a drive fault: target 0, controlword 0 then 0x80 (the rising edge).
@@ -701,6 +834,8 @@ class CanopenSpindle:
         if self._closed:
             return
         self._closed = True
+        if self._beat is not None:
+            self._beat.armed = False  # close() is bounded, and ends the heartbeat itself
         try:
             if self.network.bus is not None:
                 with self._lock:
@@ -710,21 +845,29 @@ class CanopenSpindle:
                     self._send()
                 # wait (briefly) for the drive to confirm it is disabled before leaving
                 # operational, so that a closed backend means a disabled motor
-                deadline = time.monotonic() + CLOSE_WAIT
-                while time.monotonic() < deadline and state_name(self._statusword) not in (
-                        "SWITCH ON DISABLED", "FAULT", "NOT READY TO SWITCH ON"):
-                    time.sleep(0.002)
+                disabled = False
+                for _ in range(2):  # a lost frame is sent once more
+                    deadline = time.monotonic() + CLOSE_WAIT
+                    while not (disabled := self._disabled()) and time.monotonic() < deadline:
+                        time.sleep(0.002)
+                    if disabled:
+                        break
+                    with self._lock:
+                        self._send()
                 self.network.sync.stop()
-                self._unwatch()
+                self._unwatch(disabled)
                 self.node.nmt.state = "PRE-OPERATIONAL"
-        except (can.CanError, OSError):
+        except (can.CanError, OSError, RuntimeError):
             pass  # the bus is gone: nothing more to tell the drive
         finally:
-            if self._beat is not None:
-                self._beat.stop()
-                self._beat = None
+            with contextlib.suppress(can.CanError, OSError, RuntimeError):
+                self._unwatch(False)  # whatever happened above: the heartbeat ends here
             if self._own:
                 self.network.disconnect()
+
+    def _disabled(self) -> bool:
+        return state_name(self._statusword) in ("SWITCH ON DISABLED", "FAULT",
+                                                "NOT READY TO SWITCH ON")
 
     def __enter__(self) -> CanopenSpindle:
         return self
@@ -764,12 +907,14 @@ class CanopenSpindle:
         why = f"; the last send failed: {self._tx_error}" if self._tx_error else ""
         return f"{self.address}: no data from the drive {since} (link lost?){why}"
 
-    def _send(self) -> None:
+    def _send(self) -> bool:
         try:
             self._rpdo1.transmit()
+            return True
         except (can.CanError, OSError, RuntimeError) as exc:
             # a full transmit queue or a bus gone: the loop sees it as a stale link in read()
             self._tx_error = str(exc)
+            return False
 
 
 def _setup(node, where: CanAddress, period: float, heartbeat: float, mode: str) -> float:
@@ -817,6 +962,11 @@ def _map(pdo, event_ms: int, *indices: int) -> None:
     pdo.clear()
     pdo.cob_id = pdo.predefined_cob_id
     pdo.trans_type = 255
+    if event_ms and pdo.cob_id & 0x780 in (0x180, 0x280, 0x380, 0x480):  # a TPDO
+        # many drives also send a type-255 TPDO on every change of a mapped value, and the
+        # velocity and current change all the time: at most one frame per event period
+        # (inhibit time in 100 µs), so the RPDOs and SDOs keep their share of the bus
+        pdo.inhibit_time = 10 * event_ms
     # an RPDO's sub-index 5 is a receive deadline on some drives: leave it alone (None)
     pdo.event_timer = event_ms or None
     for i in indices:

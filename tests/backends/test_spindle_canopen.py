@@ -207,8 +207,8 @@ def test_the_drive_watches_dentical_and_stops_the_motor_when_it_dies(connect, dr
     sp = connect(enable=True, watchdog=0.1)
     assert drive._get(0x1016, 1) == (127 << 16) | 100 and drive._get(0x6007) == 1
     sp.command_rpm(300.0)
-    wait_for(lambda: drive.motor.rpm > 250.0)
-    time.sleep(0.3)  # heartbeats every 25 ms: no false alarm while dentical lives
+    wait_for(lambda: sp.read() and drive.motor.rpm > 250.0)
+    live(sp, 0.3)  # heartbeats every 25 ms: no false alarm while dentical lives
     assert drive.state == "OPERATION ENABLED" and drive.watchdog_fired_at is None
     # what a killed process leaves: the heartbeat stops, and nothing else is said
     sp._beat.stop()
@@ -220,6 +220,40 @@ def test_the_drive_watches_dentical_and_stops_the_motor_when_it_dies(connect, dr
     wait_for(lambda: abs(drive.motor.rpm) < 5.0)  # the fault reaction stopped the motor
     fault = wait_for(lambda: sp.read().fault)
     assert "drive fault 0x8130 (communication)" in fault
+
+
+def live(sp, seconds: float) -> None:
+    """Call read() every 2 ms for ``seconds``, as a running loop does."""
+    t_end = time.monotonic() + seconds
+    while time.monotonic() < t_end:
+        sp.read()
+        time.sleep(0.002)
+
+
+def test_a_hung_caller_silences_the_heartbeat_while_the_motor_may_turn(connect, drive):
+    sp = connect(enable=True, watchdog=0.1, hang_after=0.1)
+    time.sleep(0.3)  # nothing commanded yet: a slow caller is no hazard
+    assert drive.state == "OPERATION ENABLED" and drive.watchdog_fired_at is None
+    sp.command_rpm(300.0)
+    wait_for(lambda: sp.read() and drive.motor.rpm > 250.0)
+    live(sp, 0.2)
+    assert drive.watchdog_fired_at is None
+    t_hang = time.perf_counter()
+    time.sleep(0.4)  # the loop hangs: no read(), no command
+    assert drive.state == "FAULT" and drive.fault_code == 0x8130
+    # silent once 0.1 s passed without a call, faulted 0.1 s after the last beat
+    assert 0.1 + 0.1 - 0.025 - 0.01 <= drive.watchdog_fired_at - t_hang < 0.1 + 0.1 + 0.06
+    assert "heartbeat fell silent" in sp.read().fault
+    wait_for(lambda: abs(drive.motor.rpm) < 5.0)
+
+
+def test_a_stopped_motor_is_not_watched_for_a_slow_caller(connect, drive):
+    sp = connect(enable=True, watchdog=0.1, hang_after=0.1)
+    sp.command_rpm(200.0)
+    live(sp, 0.1)
+    sp.stop()
+    time.sleep(0.4)
+    assert drive.watchdog_fired_at is None and drive.state == "SWITCHED ON"
 
 
 def test_a_clean_close_is_no_fault(connect, drive):
@@ -249,6 +283,118 @@ def test_a_drive_without_a_watchdog_is_refused_unless_asked(channel):
 def test_watchdog_settings_are_checked(channel, kw, fragment):
     with pytest.raises(InputError, match=fragment):
         CanopenSpindle.connect(CanAddress("virtual", channel, NODE), **kw)
+
+
+def _lose_frames(sp, n: int):
+    """The next ``n`` RPDO1 transmits fail as socketcan's full queue does (ENOBUFS)."""
+    import can
+
+    real, left = sp._rpdo1.transmit, [n]
+
+    def flaky():
+        if left[0] > 0:
+            left[0] -= 1
+            raise can.CanOperationError("Failed to transmit: [Errno 105] No buffer space available")
+        return real()
+
+    sp._rpdo1.transmit = flaky
+
+
+@pytest.mark.parametrize("lost", [1, 3])
+def test_a_stop_whose_frames_are_lost_is_sent_again(connect, drive, lost):
+    sp = connect(enable=True)
+    sp.command_rpm(300.0)
+    wait_for(lambda: sp.read() and drive.motor.rpm > 250.0)
+    _lose_frames(sp, lost)  # 3: all of stop()'s own tries; read() then repeats it
+    sp.stop()
+    wait_for(lambda: sp.read() is not None and drive.state == "SWITCHED ON", timeout=0.5)
+    wait_for(lambda: sp.read() and abs(drive.motor.rpm) < 5.0)
+    assert drive.target == 0
+
+
+def test_a_disable_lost_at_close_leaves_the_drive_watching(connect, drive):
+    sp = connect(enable=True, watchdog=0.1)
+    sp.command_rpm(300.0)
+    wait_for(lambda: sp.read() and drive.motor.rpm > 250.0)
+    _lose_frames(sp, 2)  # the disable and its one repeat: close() cannot confirm it
+    sp.close()
+    assert drive._get(0x1016, 1) != 0  # still watching: the silence now stops the motor
+    wait_for(lambda: drive.state == "FAULT" and drive.fault_code == 0x8130, timeout=0.5)
+    wait_for(lambda: abs(drive.motor.rpm) < 5.0)
+
+
+def test_one_lost_disable_at_close_is_sent_again(connect, drive):
+    sp = connect(enable=True, watchdog=0.1)
+    sp.command_rpm(300.0)
+    wait_for(lambda: sp.read() and drive.motor.rpm > 250.0)
+    _lose_frames(sp, 1)
+    sp.close()
+    assert drive.state == "SWITCH ON DISABLED" and drive._get(0x1016, 1) == 0
+
+
+def test_a_fault_during_enable_is_not_reset_behind_the_users_back(connect, drive):
+    import threading
+
+    sp = connect()
+    orig = drive._on_write
+
+    fired = []
+
+    def on_write(index, subindex, od, data, **kw):
+        orig(index, subindex, od, data, **kw)
+        if index == 0x6040 and data[0] == 0x07 and not fired:  # "switch on": the stage faults
+            fired.append(threading.Timer(0.001, drive.fault, args=(0x3210,)))
+            fired[0].start()
+
+    drive.node._write_callbacks = [on_write]
+    with pytest.raises(DeviceError) as err:
+        sp.enable()
+    msg = str(err.value)
+    assert "faulted while being enabled" in msg and "0x3210" in msg and "--reset-fault" in msg
+    fired[0].join()
+    assert drive.state == "FAULT" and drive.fault_code == 0x3210
+    assert 0x80 not in drive.controlwords  # never reset: the fault and its code stay
+
+
+def test_a_drive_left_turning_is_disabled_on_connect(channel, drive):
+    a = CanopenSpindle.connect(CanAddress("virtual", channel, NODE), enable=True, watchdog=0)
+    a.command_rpm(300.0)
+    wait_for(lambda: drive.motor.rpm > 250.0)
+    a.network.disconnect()  # a crashed session without the watchdog: nothing more is said
+    with CanopenSpindle.connect(CanAddress("virtual", channel, NODE), watchdog=0.1) as b:
+        wait_for(lambda: b.read() and abs(drive.motor.rpm) < 5.0)
+        assert drive.state == "SWITCH ON DISABLED" and drive.target == 0
+
+
+def test_a_bus_failing_during_the_set_up_is_a_device_error(channel, drive, monkeypatch):
+    import can
+    from can.interfaces.virtual import VirtualBus
+
+    real, sent = VirtualBus.send, [0]
+
+    def send(self, msg, timeout=None):
+        if msg.arbitration_id == 0x600 + NODE:
+            sent[0] += 1
+            if sent[0] > 3:
+                raise can.CanOperationError("Failed to transmit: [Errno 100] Network is down")
+        return real(self, msg, timeout)
+
+    monkeypatch.setattr(VirtualBus, "send", send)
+    with pytest.raises(DeviceError, match="the bus failed during the set-up: .*Network is down"):
+        CanopenSpindle.connect(CanAddress("virtual", channel, NODE))
+
+
+def test_close_on_an_unplugged_adapter_still_closes_the_bus(connect, drive):
+    import can
+
+    sp = connect(enable=True, watchdog=0.1)
+
+    def gone(*a, **k):
+        raise can.CanOperationError("Failed to transmit: [Errno 19] No such device", 19)
+
+    sp.network.bus.send = gone
+    sp.close()  # never raises
+    assert sp.network.bus is None and sp._beat is None
 
 
 def test_a_missing_node_fails_fast_and_clearly(channel):
