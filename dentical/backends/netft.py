@@ -419,12 +419,14 @@ class NetFTSensor:
         ndarray, shape (6,)
             The offset: fx, fy, fz (N), tx, ty, tz (N·m).
         """
-        self._offset = (0.0,) * 6
+        old = np.array(self._offset)
+        # collected with the old offset, which is added back: a bias that fails (a stall, a
+        # status error) leaves the old offset in place
         rec = self.collect(n, timeout)
         good = rec.wrench[rec.ok]
         if not len(good):
             raise DeviceError(f"{self.where}: cannot bias: every record had a non-zero status")
-        mean = good.mean(axis=0)
+        mean = good.mean(axis=0) + old
         self._offset = tuple(float(v) for v in mean)
         self._last_key = None  # the cached latest sample predates the offset
         return mean

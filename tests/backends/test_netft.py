@@ -124,6 +124,18 @@ def test_software_bias_zeroes_a_constant_wrench(make_fake, connect):
     np.testing.assert_allclose(s.read().wrench, WRENCH, atol=0.006)
 
 
+def test_a_second_bias_replaces_the_first_and_a_failed_one_keeps_it(make_fake, connect):
+    fake = make_fake(noise=0.001, rate_hz=4000.0)
+    s = connect(fake, timeout=0.3)
+    first = s.bias(200)
+    np.testing.assert_allclose(s.bias(200), first, atol=5e-4)  # the raw mean, not the residual
+    fake.stall()
+    with pytest.raises(DeviceError):
+        s.bias(200, timeout=0.2)
+    fake.resume()
+    np.testing.assert_allclose(s.collect(200).wrench.mean(0), 0.0, atol=5e-4)
+
+
 def test_device_bias_sends_0x0042_and_zeroes_a_constant_wrench(make_fake, connect):
     fake = make_fake()
     s = connect(fake)
