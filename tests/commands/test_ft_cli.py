@@ -64,10 +64,17 @@ def test_bias_zeroes_the_mean(run, fake):
 
 
 def test_lost_records_are_reported(run, fake):
-    timer = threading.Timer(0.08, fake.drop, (5,))
-    timer.start()
+    def drop_mid_stream():
+        # once the command's stream is 50 records in, however long connecting took
+        t_end = time.monotonic() + 10.0
+        while fake.sent_count < 50 and time.monotonic() < t_end:
+            time.sleep(0.001)
+        fake.drop(5)
+
+    dropper = threading.Thread(target=drop_mid_stream)
+    dropper.start()
     res = ft_read(run, fake, "--samples", 500, "--json")
-    timer.join()
+    dropper.join()
     assert res.exit_code == 0, res.output
     assert json.loads(res.stdout)["lost"] == 5
     assert "5 records lost to sequence gaps" in res.stderr
