@@ -12,8 +12,11 @@ How a 500 Hz loop uses it (docs/hardware-meca500.md#in-the-control-loop):
 * :meth:`~Meca500Arm.read` never blocks and never talks to the robot: it returns the latest
   real-time sample that mecademicpy's receiving thread has parsed (rad, rad/s, ``t`` the
   robot's own timestamp in s). It is also the connection watchdog: a closed link, real-time
-  data older than ``link_timeout`` or the robot's error status come back as
-  :attr:`ArmState.error`, a message naming the robot connection, so the supervisor stops.
+  data older than ``link_timeout``, the robot's error status, and, once the arm is ready, a
+  robot that stopped itself without an error (a safety stop such as an E-stop or a PStop2,
+  deactivated, no longer homed, motion paused) come back as :attr:`ArmState.error`, a message
+  naming the robot, so the supervisor stops. It reads only what mecademicpy's threads have
+  already parsed: no query goes to the robot.
 * :meth:`~Meca500Arm.command_velocity` sends one ``MoveJointsVel`` (deg/s, clamped to the
   joint speed limits) and returns; it never raises: a failure shows in the next ``read()``.
   Send one every tick, well inside the velocity timeout. Once the arm is ready it writes the
@@ -21,10 +24,12 @@ How a 500 Hz loop uses it (docs/hardware-meca500.md#in-the-control-loop):
   mecademicpy's sending thread: the hand-over cost that thread's wait for the interpreter's
   lock, up to a millisecond. Nothing else is sent meanwhile, so nothing is overtaken; the
   first command that must go through mecademicpy (``ClearMotion``) ends the direct path.
-* :meth:`~Meca500Arm.stop` commands zero velocity; with the robot in error it sends
-  ``ClearMotion`` instead (once per error), which empties the motion queue.
+* :meth:`~Meca500Arm.stop` commands zero velocity; with the robot in error or stopped (any
+  ``read().error`` but a lost link) it sends ``ClearMotion`` instead (once per error), which
+  empties the motion queue.
 * :meth:`~Meca500Arm.close` (also on leaving a ``with`` block, by an exception or Ctrl-C)
-  stops, deactivates the robot it activated and disconnects.
+  sends ``ClearMotion`` to a robot it activated (a ``MoveJoints`` may still be running), waits
+  up to a second for the arm to come to rest, deactivates it and disconnects.
 
 For recording (``dentical record``, docs/hardware-record.md), outside any control loop:
 
@@ -32,7 +37,8 @@ For recording (``dentical record``, docs/hardware-record.md), outside any contro
   joints, the robot's pose (``GetPose``: the TRF in the WRF) and the TRF and WRF it holds.
 * :meth:`~Meca500Arm.move_joints` sends one ``MoveJoints`` and blocks until the robot reports
   the motion done (mecademicpy's ``WaitIdle``: a checkpoint, then end of block); a robot error
-  or a lost link raises :class:`~dentical.errors.DeviceError`.
+  or a lost link raises :class:`~dentical.errors.DeviceError`. A move that does not end in
+  time, or a Ctrl-C while it runs, is stopped with ``ClearMotion`` before the exception leaves.
 * :meth:`Meca500Arm.monitor` connects to the **monitoring port** (10001) instead, which reads
   the robot without taking control, so a person can jog it from the MecaPortal meanwhile; it
   returns a :class:`Meca500Monitor` with ``read()``, ``snapshot()`` and ``close()``.
@@ -95,6 +101,21 @@ RT_JOINT_POS, RT_JOINT_VEL = 2210, 2212
 #: limit, collision, work zone, internal error): a short list, as mecademicpy compares every
 #: incoming message with it
 ERROR_CODES = (3005, 3006, 3027, 3029, 3041, 3049)
+#: the safety stops of mecademicpy's ``RobotSafetyStatus.stop_mask`` (MxSafeStopCategory bits),
+#: each with its name and the status code that reports it; none is an error to mecademicpy
+SAFETY_STOPS = ((0x01, "E-stop", 3070), (0x02, "PStop1", 3069), (0x04, "PStop2", 3032),
+                (0x10, "operation mode", 3080), (0x20, "enabling device released", 3081),
+                (0x40, "voltage fluctuation", 3082), (0x80, "reboot", 3083),
+                (0x100, "redundancy fault", 3084), (0x200, "standstill fault", 3085),
+                (0x400, "connection dropped", 3086), (0x800, "minor error", 3087))
+#: how long close() waits for the arm to come to rest after its ClearMotion (s)
+REST_TIMEOUT = 1.0
+#: the arm is at rest when its target joints move slower than this (deg/s), judged over at
+#: least REST_SPAN s (the robot reports joints to about 0.001°)
+REST_SPEED, REST_SPAN = 0.1, 0.02
+#: a monitoring connection whose cycles stop advancing for this long (s) is stalled: 60
+#: cycles at the robot's default interval (1/60 s)
+MONITOR_LINK_TIMEOUT = 1.0
 
 
 def _mecademicpy():
@@ -303,6 +324,9 @@ class Meca500Arm:
         self._fresh = time.perf_counter()  # when that sample was first seen
         self._fault: str | None = None  # a lost link: permanent for this connection
         self._cleared = False  # ClearMotion sent for the current robot error
+        self._own_pause = False  # the robot is paused by our ClearMotion, not by itself
+        self._pause_seen = False  # ... and its status has said paused since
+        self._ready = False  # _prepare done: from here on a stop without error is reported too
         self._error_event = None
         self._error_text: str | None = None
         self._closed = False
@@ -376,7 +400,9 @@ class Meca500Arm:
             # mecademicpy leaves Nagle's algorithm on: each small MoveJointsVel would wait for
             # the ACK of the previous one, and 2 ms commands arrive in bursts of 20 ms
             sock.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
-        arm = cls(client, where, robot, link_timeout=link_timeout, deactivate=activate)
+        # deactivate stays False until ActivateRobot goes out: a robot refused before (in
+        # error, say) is left exactly as this session found it
+        arm = cls(client, where, robot, link_timeout=link_timeout)
         try:
             if activate:
                 arm._prepare(trf_mm_deg, vel_timeout, monitoring_interval, reset_error,
@@ -395,6 +421,7 @@ class Meca500Arm:
                 raise DeviceError(f"robot {self.address} is in error: look at why (its web "
                                   "interface), then reset it (ResetError) before a run")
             r.ResetError()
+        self._deactivate = True  # from here on the robot is ours to deactivate
         self._wait(r.ActivateRobot, r.WaitActivated, home_timeout, "activate")
         if not r.GetStatusRobot().homing_state:
             self._wait(r.Home, r.WaitHomed, home_timeout, "home")
@@ -404,7 +431,9 @@ class Meca500Arm:
         r.SetMonitoringInterval(float(interval))
         r.SetRealTimeMonitoring(RT_JOINT_POS, RT_JOINT_VEL)
         if r.GetStatusRobot(synchronous_update=True, timeout=timeout).pause_motion_status:
-            r.ResumeMotion()  # after a ClearMotion or an error reset the robot stays paused
+            # after a ClearMotion or an error reset the robot stays paused; wait for the status
+            # that says resumed, or the first read() would report the pause as a stop
+            self._wait(r.ResumeMotion, r.WaitMotionResumed, timeout, "resume motion")
         deadline = time.perf_counter() + timeout
         while self._sample() is None or self._state.error is not None:
             if time.perf_counter() > deadline:
@@ -415,6 +444,7 @@ class Meca500Arm:
         # on MoveJointsVel may go straight to the socket without overtaking any of them
         sock = getattr(r, "_command_socket", None)
         self._stream = sock if isinstance(sock, socket.socket) else None
+        self._ready = True
 
     def _wait(self, send, wait, timeout: float, what: str) -> None:
         try:
@@ -434,6 +464,7 @@ class Meca500Arm:
     def _sample(self) -> ArmState | None:
         """Refresh :attr:`_state` from the client's latest real-time data; None if none yet."""
         r = self._r
+        jp = jv = None
         if self._fault is None:
             try:
                 if not r.IsConnected():
@@ -442,38 +473,79 @@ class Meca500Arm:
                     jp = r.GetRtJointPos(include_timestamp=True, synchronous_update=False)
                     jv = r.GetRtJointVel(include_timestamp=True, synchronous_update=False)
             except Exception as exc:  # noqa: BLE001 - the data not enabled yet, or the link gone
-                if r.IsConnected():
-                    return None
-                self._fault = f"robot connection {self.address} lost ({exc})"
-        now = time.perf_counter()
-        if self._fault is None and jp.timestamp == 0:
-            return None  # nothing received since SetRealTimeMonitoring
+                if not r.IsConnected():
+                    self._fault = f"robot connection {self.address} lost ({exc})"
+                jp = None  # still connected: no sample this time, a stale one for the watchdog
         if self._fault is not None:
             self._state = self._state._replace(error=self._fault, qdot=np.zeros(self._n))
             return self._state
-        if jp.timestamp != self._ts:
-            self._ts, self._fresh = jp.timestamp, now
-        elif now - self._fresh > self._link_timeout:
+        now = time.perf_counter()
+        if jp is not None and jp.timestamp != 0:
+            if jp.timestamp != self._ts:
+                self._ts, self._fresh = jp.timestamp, now
+            self._state = ArmState(jp.timestamp * 1e-6, np.array(jp.data, dtype=float) * DEG,
+                                   np.array(jv.data, dtype=float) * DEG, None)
+        elif self._ts is None:
+            return None  # nothing received since SetRealTimeMonitoring
+        if now - self._fresh > self._link_timeout:
             self._fault = (f"robot connection {self.address}: no real-time data for "
                            f"{(now - self._fresh) * 1e3:.0f} ms (link lost)")
-        error = self._fault or self._robot_error()
-        self._state = ArmState(jp.timestamp * 1e-6, np.array(jp.data, dtype=float) * DEG,
-                               np.array(jv.data, dtype=float) * DEG, error)
+            self._state = self._state._replace(error=self._fault, qdot=np.zeros(self._n))
+            return self._state
+        self._state = self._state._replace(error=self._robot_error())
         return self._state
 
     def _robot_error(self) -> str | None:
-        """The robot's own error (2007 status), with its message when one of ERROR_CODES came."""
-        if not self._r.GetStatusRobot().error_status:
-            if self._cleared or self._error_text is not None:
-                self._cleared, self._error_text = False, None  # reset: a later error is new
-                self._arm_error_event()
+        """The robot's error (2007 status), with its message when one of ERROR_CODES came.
+
+        Once the arm is ready (:attr:`_ready`), also a robot that stopped itself without an
+        error: a safety stop, deactivated, not homed, or paused by anything but our own
+        ``ClearMotion``. Only the client's cached status is read, never the robot.
+        """
+        st = self._r.GetStatusRobot()
+        if st.error_status:
+            ev = self._error_event
+            if self._error_text is None and ev is not None and ev.is_set():
+                msg = ev.wait(0)
+                self._error_text = f"{msg.data} [{msg.id}]"
+            what = self._error_text or "error status set"
+            return f"robot {self.address} in error: {what}"
+        if self._error_text is not None:
+            self._error_text = None  # the error was reset: a later one is new
+            self._arm_error_event()
+        # our ClearMotion's pause lasts until the robot has been seen paused, then not
+        if st.pause_motion_status:
+            self._pause_seen = self._own_pause
+        elif self._pause_seen:
+            self._own_pause = self._pause_seen = False
+        why = self._stop_reasons(st) if self._ready else []
+        if not why:
+            self._cleared = False  # nothing to stop for: a later stop gets its ClearMotion
             return None
-        ev = self._error_event
-        if self._error_text is None and ev is not None and ev.is_set():
-            msg = ev.wait(0)
-            self._error_text = f"{msg.data} [{msg.id}]"
-        what = self._error_text or "error status set"
-        return f"robot {self.address} in error: {what}"
+        return f"robot {self.address} stopped: {', '.join(why)}"
+
+    def _stop_reasons(self, st) -> list[str]:
+        """Why a robot without error status does not move: safety stops, state, pause."""
+        why = []
+        mask = self._safety_mask()
+        if mask:
+            if mask & 0x01:
+                mask &= ~0x800  # mecademicpy flags a minor error with every E-stop
+            why += [f"{name} [{code}]" for bit, name, code in SAFETY_STOPS if mask & bit]
+        if not st.activation_state:
+            why.append("deactivated")
+        elif not st.homing_state:
+            why.append("no longer homed")
+        elif st.pause_motion_status and not self._own_pause and not mask:
+            why.append("motion paused")
+        return why
+
+    def _safety_mask(self) -> int:
+        """mecademicpy's safety stop mask (active and awaiting reset); 0 if it has none."""
+        try:
+            return int(self._r.GetSafetyStatus().stop_mask)
+        except Exception:  # noqa: BLE001 - a client without it: the status flags still say it
+            return 0
 
     def _arm_error_event(self) -> None:
         try:
@@ -510,20 +582,28 @@ class Meca500Arm:
             self._fault = f"robot connection {self.address}: MoveJointsVel failed ({exc})"
 
     def stop(self) -> None:
-        """Stop now: zero velocity; with the robot in error, ``ClearMotion`` (once per error)."""
+        """Stop now: zero velocity; with an error reported, ``ClearMotion`` (once per error)."""
         if self._fault is not None:
             return
         if self._state.error is not None or self._r.GetStatusRobot().error_status:
             if not self._cleared:
                 self._cleared = True
-                # ClearMotion goes through mecademicpy's queue: no later command may overtake it
-                self._stream = None
-                try:
-                    self._r.ClearMotion()
-                except Exception as exc:  # noqa: BLE001
-                    self._fault = f"robot connection {self.address}: ClearMotion failed ({exc})"
+                self._clear_motion()
             return
         self._send(self._zero)
+
+    def _clear_motion(self) -> None:
+        """``ClearMotion``: the motion queue emptied, the arm braked, the robot left paused."""
+        # through mecademicpy's queue: no later command may overtake it
+        self._stream = None
+        try:
+            st = self._r.GetStatusRobot()
+            # the pause it leaves is ours, unless the robot had paused by itself already
+            self._own_pause = bool(st.error_status or not st.pause_motion_status)
+            self._pause_seen = False
+            self._r.ClearMotion()
+        except Exception as exc:  # noqa: BLE001 - reported by the next read()
+            self._fault = f"robot connection {self.address}: ClearMotion failed ({exc})"
 
     # --- recording: readings and point-to-point moves ----------------------------------------
 
@@ -557,6 +637,9 @@ class Meca500Arm:
         DeviceError
             A robot error during the move (its message), a lost link, or no end within
             ``timeout``: one line naming ``host:port``.
+
+        Whatever ends the wait early (a timeout, an interruption, Ctrl-C) sends ``ClearMotion``
+        first while the link is up, so the arm never goes on moving behind the exception.
         """
         if self._fault is not None:
             raise DeviceError(self._fault)
@@ -567,13 +650,17 @@ class Meca500Arm:
                 r.SetJointVel(float(joint_vel_percent))
             r.MoveJoints(*q)
             r.WaitIdle(timeout=timeout)
-        except Exception as exc:  # noqa: BLE001 - mecademicpy's interrupts, timeouts, link loss
+        except BaseException as exc:  # noqa: BLE001 - mecademicpy's interrupts, timeouts, link loss
+            if self._fault is None and r.IsConnected():
+                self._clear_motion()  # the move may still be running: never leave it so
+            if not isinstance(exc, Exception):
+                raise  # Ctrl-C: stopped, and on its way out
             st = self.read()
             if st.error is not None:
                 raise DeviceError(st.error) from None
             if type(exc).__name__ == "TimeoutException":
                 raise DeviceError(f"robot {self.address}: the move to {_six(q)} deg did not end "
-                                  f"within {timeout:g} s") from None
+                                  f"within {timeout:g} s (stopped)") from None
             raise DeviceError(f"robot {self.address}: the move to {_six(q)} deg failed "
                               f"({type(exc).__name__}: {exc})") from None
         st = self.read()
@@ -582,7 +669,8 @@ class Meca500Arm:
 
     @classmethod
     def monitor(cls, address: str, robot: SerialRobot | None = None, *,
-                port: int = DEFAULT_MONITOR_PORT, timeout: float = 2.0) -> Meca500Monitor:
+                port: int = DEFAULT_MONITOR_PORT, timeout: float = 2.0,
+                link_timeout: float = MONITOR_LINK_TIMEOUT) -> Meca500Monitor:
         """Connect to the monitoring port: read the robot without taking control.
 
         Parameters
@@ -593,6 +681,8 @@ class Meca500Arm:
             The monitoring port (10001 on a Meca500).
         timeout : float
             The greeting (s); a refusing robot fails within CONNECT_TIMEOUT.
+        link_timeout : float
+            Monitoring cycles that stop advancing for this long (s) mean a stalled link.
 
         Raises
         ------
@@ -612,7 +702,8 @@ class Meca500Arm:
         except Exception as exc:  # noqa: BLE001
             msg = _connect_failure(where, exc, timeout)
             raise DeviceError(msg.replace("control port, 10000", "monitoring port, 10001")) from None
-        mon = Meca500Monitor(client, where, robot if robot is not None else meca500_r3(), timeout)
+        mon = Meca500Monitor(client, where, robot if robot is not None else meca500_r3(), timeout,
+                             link_timeout)
         deadline = time.perf_counter() + timeout
         try:
             # the first complete cycle: joints, pose, and the frames sent on connection
@@ -662,19 +753,28 @@ class Meca500Arm:
     def close(self) -> None:
         """Stop, deactivate the robot if :meth:`connect` activated it, and disconnect.
 
-        Safe to call twice and after the link is lost; it never raises.
+        A robot activated or in error gets ``ClearMotion`` first: it empties the motion queue
+        and brakes, where a zero ``MoveJointsVel`` would wait behind a ``MoveJoints`` still
+        running. An activated arm then gets up to REST_TIMEOUT to come to rest before the
+        motors go off (a Ctrl-C meanwhile cuts the wait short, and is raised once the robot is
+        deactivated). Safe to call twice and after the link is lost; it raises nothing else.
         """
         if self._closed:
             return
         self._closed = True
         r = self._r
+        interrupted = False
         try:
             if r.IsConnected() and self._deactivate:
                 st = r.GetStatusRobot()
-                if st.error_status:
+                if st.error_status or st.activation_state:
+                    self._stream = None
                     r.ClearMotion()
-                elif st.activation_state:
-                    r.MoveJointsVel(self._zero)
+                    if st.activation_state and not st.error_status:
+                        try:
+                            self._wait_rest(REST_TIMEOUT)
+                        except KeyboardInterrupt:
+                            interrupted = True  # a second Ctrl-C: deactivate now, then leave
                 r.DeactivateRobot()
                 r.WaitDeactivated(timeout=2.0)
         except Exception:  # noqa: BLE001 - shutting down: the robot's own timeout stops it
@@ -684,6 +784,24 @@ class Meca500Arm:
                 r.Disconnect()
             except Exception:  # noqa: BLE001
                 pass
+        if interrupted:
+            raise KeyboardInterrupt
+
+    def _wait_rest(self, timeout: float) -> None:
+        """Wait up to ``timeout`` (s) until the target joints (2200, always sent) stand still."""
+        r = self._r
+        deadline = time.perf_counter() + timeout
+        ref = None
+        while time.perf_counter() < deadline and r.IsConnected():
+            jt = r.GetRtTargetJointPos(include_timestamp=True, synchronous_update=False)
+            if jt.timestamp != 0:
+                if ref is None:
+                    ref = jt
+                elif (dt := (jt.timestamp - ref.timestamp) * 1e-6) >= REST_SPAN:
+                    if max(abs(a - b) for a, b in zip(jt.data, ref.data)) < REST_SPEED * dt:
+                        return
+                    ref = jt
+            time.sleep(0.002)
 
     def __enter__(self) -> Meca500Arm:
         return self
@@ -703,6 +821,11 @@ class Meca500Monitor:
     hold the control port and jog the arm meanwhile. The data arrive at the monitoring
     interval the controlling client set (1/60 s by default).
 
+    A link that stalls without closing would leave mecademicpy's last cycle in place for its
+    own 10 s timeout, so the cycles are watched here: :meth:`read` reports data that has not
+    advanced for ``link_timeout`` as an error, and :meth:`snapshot` returns only a cycle known
+    to be at most that old (after a long pause between calls it waits for the next cycle).
+
     Attributes
     ----------
     robot : SerialRobot
@@ -710,17 +833,36 @@ class Meca500Monitor:
         ``host:port`` of the monitoring connection.
     """
 
-    def __init__(self, client, address: str, robot: SerialRobot, timeout: float = 2.0) -> None:
+    def __init__(self, client, address: str, robot: SerialRobot, timeout: float = 2.0,
+                 link_timeout: float = MONITOR_LINK_TIMEOUT) -> None:
         self._r = client
         self.address = address
         self.robot = robot
         self._timeout = float(timeout)
+        self._link_timeout = float(link_timeout)
         self._closed = False
+        # the latest cycle's timestamp, and the local times between which it arrived: after
+        # the previous look (_seen_lo), no later than the look that first saw it (_seen_hi)
+        self._t: float | None = None
+        self._checked = self._seen_lo = self._seen_hi = time.perf_counter()
+
+    def _age(self, t: float) -> tuple[float, float]:
+        """Bounds (s, at least and at most) on how old the cycle stamped ``t`` is now."""
+        now = time.perf_counter()
+        if t != self._t:
+            self._t, self._seen_lo, self._seen_hi = t, self._checked, now
+        self._checked = now
+        return now - self._seen_hi, now - self._seen_lo
+
+    def _stalled(self, age: float) -> str:
+        return (f"robot monitoring connection {self.address}: no new data for {age:.1f} s "
+                "(the link stalled)")
 
     def read(self) -> ArmState:
         """The latest joints (rad; velocities zero: the monitoring port carries none by default).
 
-        A lost link or the robot's error status comes back in ``error``.
+        A lost or stalled link or the robot's error status comes back in ``error``. Never
+        blocks; a stall is seen only by a caller that reads more often than ``link_timeout``.
         """
         n = self.robot.n
         try:
@@ -730,14 +872,33 @@ class Meca500Monitor:
         except Exception as exc:  # noqa: BLE001
             return ArmState(0.0, np.zeros(n), np.zeros(n), f"robot monitoring {self.address} lost ({exc})")
         error = None if connected else f"robot monitoring connection {self.address} lost"
+        if error is None and jt.timestamp != 0:
+            at_least, _ = self._age(jt.timestamp * 1e-6)
+            if at_least > self._link_timeout:
+                error = self._stalled(at_least)
         if error is None and err:
             error = f"robot {self.address} in error"
         return ArmState(jt.timestamp * 1e-6, np.array(jt.data[:n], dtype=float) * DEG, np.zeros(n), error)
 
     def snapshot(self, timeout: float | None = None) -> RobotReading:
-        """Joints, pose, TRF and WRF of the latest cycle (mm, deg), as :meth:`Meca500Arm.snapshot`."""
-        return _reading(self._r, self.address, self._timeout if timeout is None else timeout,
-                        query_frames=False)
+        """Joints, pose, TRF and WRF of the latest cycle (mm, deg), as :meth:`Meca500Arm.snapshot`.
+
+        Raises
+        ------
+        DeviceError
+            The link is lost, or no cycle newer than ``link_timeout`` comes within that time
+            (a stalled link): one line naming ``host:port``.
+        """
+        timeout = self._timeout if timeout is None else timeout
+        deadline = time.perf_counter() + self._link_timeout
+        while True:
+            reading = _reading(self._r, self.address, timeout, query_frames=False)
+            at_least, at_most = self._age(reading.t)
+            if at_most <= self._link_timeout:
+                return reading
+            if time.perf_counter() > deadline:
+                raise DeviceError(self._stalled(at_least))
+            time.sleep(0.002)  # not seen arriving lately: wait for the next cycle
 
     def info(self) -> dict:
         """Model, firmware and serial as far as the monitoring greeting tells them."""

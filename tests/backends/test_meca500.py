@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import _thread
 import sys
+import threading
 import time
 
 import numpy as np
@@ -10,7 +12,7 @@ import pytest
 
 from dentical.backends.base import ArmBackend
 from dentical.backends.fakes.meca500 import FakeMeca500
-from dentical.backends.meca500 import Meca500Arm, parse_address
+from dentical.backends.meca500 import RT_JOINT_VEL, Meca500Arm, parse_address
 from dentical.errors import DenticalError, DeviceError, InputError
 from dentical.sim.arm import ArmParams, SimArm
 
@@ -41,6 +43,13 @@ def _ticks(n: int, each=None):
         t += DT
         while (rem := t - time.perf_counter()) > 0:
             time.sleep(rem)
+
+
+def _interrupt_after(seconds):
+    """A Ctrl-C in the main thread ``seconds`` from now (the timer, to cancel)."""
+    timer = threading.Timer(seconds, _thread.interrupt_main)
+    timer.start()
+    return timer
 
 
 def _until(cond, timeout=1.0):
@@ -100,9 +109,10 @@ def test_streamed_commands_skip_the_clients_sending_thread_until_a_clear_motion(
     sent = [c for c in fake.commands if c.startswith("MoveJointsVel")][-20:]
     assert sent[-1] == "MoveJointsVel(" + ",".join([repr(round(0.19 / np.pi * 180, 4))] * 6) + ")"
     # each arrival stamped by the kernel, in order, a tick apart
+    # (two commands read in one batch share its stamp: non-decreasing, not increasing)
     arrivals = np.array(fake.move_arrivals[-20:])
-    assert np.all(np.isfinite(arrivals)) and np.all(np.diff(arrivals) > 0)
-    assert np.median(np.diff(arrivals)) == pytest.approx(DT, abs=5e-4)
+    assert np.all(np.isfinite(arrivals)) and np.all(np.diff(arrivals) >= 0)
+    assert arrivals[-1] - arrivals[0] == pytest.approx(19 * DT, abs=0.01)
     fake.inject_error()
     _until(lambda: arm.read().error is not None)
     arm.stop()
@@ -152,6 +162,132 @@ def test_a_dropped_connection_is_an_error_within_a_few_ticks(fake, arm):
     arm.close()
 
 
+@pytest.mark.parametrize("act, words", [
+    (lambda fake, arm: fake.estop(), ["E-stop [3070]", "deactivated"]),
+    (lambda fake, arm: fake.pstop2(), ["PStop2 [3032]"]),
+    (lambda fake, arm: arm._r.DeactivateRobot(), ["deactivated"]),
+    (lambda fake, arm: arm._r.PauseMotion(), ["motion paused"]),
+], ids=["estop", "pstop2", "deactivated", "paused"])
+def test_a_robot_that_stops_without_an_error_is_reported(fake, arm, act, words):
+    qdot = np.array([0.2, 0, 0, 0, 0, 0])
+    _ticks(20, lambda i: arm.command_velocity(qdot))
+    assert arm.read().error is None
+    act(fake, arm)
+    ticks = _until(lambda: arm.read().error is not None)
+    assert ticks < 25
+    err = arm.read().error
+    assert err.startswith(f"robot {fake.address} stopped: ") and "\n" not in err
+    assert all(w in err for w in words), err
+    assert "3005" not in err and not arm._r.GetStatusRobot().error_status  # no error flag
+    n_moves = len(fake.move_times)
+    arm.command_velocity(qdot)  # refused by the backend
+    arm.stop()
+    arm.stop()
+    _until(lambda: "ClearMotion" in fake.commands)
+    _ticks(10)
+    assert arm.read().error is not None  # still stopped: our ClearMotion did not hide it
+    assert fake.commands.count("ClearMotion") == 1 and len(fake.move_times) == n_moves
+    arm.close()
+    assert not fake.activated
+    _until(lambda: not fake.joint_speeds_deg.any())  # braked by the robot itself
+
+
+def test_the_pause_of_our_own_clear_motion_is_no_stop(fake, arm):
+    fake.inject_error()
+    _until(lambda: arm.read().error is not None)
+    arm.stop()  # ClearMotion: the robot stays paused after it
+    _until(lambda: "ClearMotion" in fake.commands and arm._r.GetStatusRobot().pause_motion_status)
+    arm._r.ResetError()  # the error reset from elsewhere: the pause left is ours
+    _until(lambda: not arm._r.GetStatusRobot().error_status)
+    _ticks(10)
+    assert arm._r.GetStatusRobot().pause_motion_status and arm.read().error is None
+
+
+def test_a_silent_link_is_lost_after_100_ms(fake, arm):
+    _ticks(20, lambda i: arm.command_velocity(np.zeros(6)))
+    assert arm.read().error is None
+    fake.stall_rt()  # the connection stays up, the real-time data stop
+    t0 = time.perf_counter()
+    _until(lambda: arm.read().error is not None)
+    dt = time.perf_counter() - t0
+    assert 0.09 < dt < 0.2, dt
+    err = arm.read().error
+    assert "no real-time data" in err and "link lost" in err and fake.address in err
+    fake.resume_rt()
+    _ticks(20)
+    assert arm.read().error == err  # a lost link stays lost for the connection
+
+
+def test_real_time_joints_no_longer_sent_count_as_stale(fake, arm):
+    assert arm.read().error is None
+    # the joint positions switched off: mecademicpy refuses GetRtJointPos, the link is up
+    arm._r.SetRealTimeMonitoring(RT_JOINT_VEL)
+    _until(lambda: fake.enabled_rt == {RT_JOINT_VEL})
+    _until(lambda: arm.read().error is not None, timeout=0.5)
+    assert "no real-time data" in arm.read().error
+
+
+def test_a_move_that_times_out_is_stopped(fake, arm):
+    with pytest.raises(DeviceError, match=r"did not end within 0.3 s \(stopped\)"):
+        arm.move_joints([90, 10, 20, 0, 30, 0], timeout=0.3, joint_vel_percent=5)
+    _until(lambda: "ClearMotion" in fake.commands)
+    assert fake.activated
+    _until(lambda: not fake.moving and not fake.joint_speeds_deg.any())
+    j = fake.joints_deg
+    time.sleep(0.2)
+    np.testing.assert_allclose(fake.joints_deg, j)
+
+
+def test_ctrl_c_during_a_move_stops_it(fake, arm):
+    timer = _interrupt_after(0.3)
+    try:
+        with pytest.raises(KeyboardInterrupt):
+            arm.move_joints([90, 10, 20, 0, 30, 0], timeout=10.0, joint_vel_percent=5)
+    finally:
+        timer.cancel()
+    _until(lambda: "ClearMotion" in fake.commands)
+    assert fake.activated
+    _until(lambda: not fake.moving and not fake.joint_speeds_deg.any())
+
+
+def test_close_clears_a_running_move_and_deactivates_at_rest(fake):
+    arm = Meca500Arm.connect(fake.address)
+    # a MoveJoints left running, as a record --plan interrupted during WaitIdle leaves it
+    arm._r.SetJointVel(5.0)
+    arm._r.MoveJoints(90, 10, 20, 0, 30, 0)
+    _until(lambda: fake.joint_speeds_deg[0] > 1.0)
+    n = len(fake.commands)
+    arm.close()
+    _until(lambda: not fake.activated)
+    sent = [c for c in fake.commands[n:] if not c.startswith(("GetStatusRobot", "SyncCmdQueue"))]
+    assert sent == ["ClearMotion", "DeactivateRobot"]
+    assert fake.deactivation_speeds_deg[-1] < 0.01  # at rest before the motors went off
+    j = fake.joints_deg
+    time.sleep(0.2)
+    np.testing.assert_allclose(fake.joints_deg, j)
+
+
+def test_the_fake_holds_a_move_while_paused_and_drops_it_when_deactivated(fake, arm):
+    r = arm._r
+    r.SetJointVel(5.0)
+    r.MoveJoints(20, 10, 20, 0, 30, 0)
+    _until(lambda: fake.joint_speeds_deg[0] > 1.0)
+    r.PauseMotion()
+    _until(lambda: not fake.joint_speeds_deg.any())
+    j = fake.joints_deg
+    time.sleep(0.2)
+    np.testing.assert_allclose(fake.joints_deg, j)
+    assert fake.moving  # held, not dropped
+    r.ResumeMotion()
+    _until(lambda: fake.joint_speeds_deg[0] > 1.0)
+    r.DeactivateRobot()
+    _until(lambda: not fake.moving and not fake.joint_speeds_deg.any())
+    j = fake.joints_deg
+    time.sleep(0.2)
+    np.testing.assert_allclose(fake.joints_deg, j)
+    assert 0.0 < j[0] < 20.0
+
+
 def test_a_second_client_is_refused(fake, arm):
     t = time.perf_counter()
     with pytest.raises(DeviceError, match="busy"):
@@ -166,6 +302,33 @@ def test_close_and_ctrl_c_deactivate(fake):
             assert fake.activated
             raise KeyboardInterrupt
     assert not fake.activated and "DeactivateRobot" in fake.commands
+
+
+def test_ctrl_c_during_homing_deactivates():
+    with FakeMeca500(home_time=3.0) as fake:
+        timer = _interrupt_after(0.5)
+        t0 = time.perf_counter()
+        try:
+            with pytest.raises(KeyboardInterrupt):
+                Meca500Arm.connect(fake.address)
+        finally:
+            timer.cancel()
+        assert time.perf_counter() - t0 < 2.5
+        assert "Home" in fake.commands and "DeactivateRobot" in fake.commands
+        _until(lambda: not fake.activated)
+        assert not fake.homed
+
+
+def test_a_refused_robot_is_left_as_it_was():
+    # another session left it activated, then it went into error
+    with FakeMeca500(activated=True, homed=True) as fake:
+        fake.inject_error()
+        _until(lambda: fake.error is not None)
+        with pytest.raises(DeviceError, match="in error"):
+            Meca500Arm.connect(fake.address)
+        time.sleep(0.1)
+        assert not {"ClearMotion", "DeactivateRobot", "ActivateRobot"} & set(fake.commands)
+        assert fake.activated
 
 
 def test_info_reports_the_robot(fake):
@@ -202,6 +365,23 @@ def test_a_robot_in_error_is_refused_unless_reset(fake):
         Meca500Arm.connect(fake.address)
     with Meca500Arm.connect(fake.address, reset_error=True) as a:
         assert a.read().error is None and not fake.paused
+
+
+def test_a_stalled_monitoring_link_is_refused(fake):
+    with Meca500Arm.monitor(fake.address, port=fake.monitor_port, link_timeout=0.3) as mon:
+        s0 = mon.snapshot()
+        assert mon.read().error is None
+        time.sleep(0.5)  # a long pause between looks, the data flowing: the next cycle is taken
+        s1 = mon.snapshot()
+        assert s1.t > s0.t
+        fake.stall_rt()  # the link stays up, the cycles stop
+        _until(lambda: mon.read().error is not None)
+        err = mon.read().error
+        assert "stalled" in err and str(fake.monitor_port) in err and "\n" not in err
+        with pytest.raises(DeviceError, match="no new data for .* s \\(the link stalled\\)"):
+            mon.snapshot()
+        fake.resume_rt()
+        assert mon.snapshot().t > s1.t and mon.read().error is None
 
 
 def test_without_mecademicpy_the_extra_is_named(monkeypatch):

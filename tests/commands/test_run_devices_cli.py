@@ -92,20 +92,43 @@ def _lossy(rig):  # small gaps, each shorter than the staleness limit, 24 record
         time.sleep(0.1)
 
 
+#: when each fake rig's robot link was dropped (perf_counter s), by id of the rig
+_DROPPED_AT: dict[int, float] = {}
+
+
+def _drop(rig):
+    _DROPPED_AT[id(rig)] = time.perf_counter()
+    rig.arm.drop()
+
+
 @pytest.mark.parametrize("fault, reason, words", [
-    (lambda rig: rig.arm.drop(), "robot", "robot connection"),
+    (_drop, "robot", "robot connection"),
     (lambda rig: rig.arm.inject_error(), "robot", "3005"),
+    (lambda rig: rig.arm.estop(), "robot", "E-stop [3070]"),
     (lambda rig: rig.ft.stall(), "sensor", "old"),
     (_lossy, "sensor", "records lost within 1 s"),
-], ids=["drop", "error", "stall", "gap"])
+], ids=["drop", "error", "estop", "stall", "gap"])
 def test_each_fault_ends_in_a_safe_stop_with_an_intact_log(tmp_path, fault, reason, words):
-    r, doc, rows, _ = _run(tmp_path, "--spindle", "sim", fault=fault, duration="4")
+    r, doc, rows, rig = _run(tmp_path, "--spindle", "sim", fault=fault, duration="4")
     assert r.returncode == 3, r.stderr
     assert doc["stop_reason"] == reason and words in doc["detail"], doc["detail"]
     assert doc["sim_seconds"] < 3.5  # stopped, not run out
     # the log is whole: a header, every tick up to the stop, the stop itself logged last
     assert rows and rows[-1]["safety"] == f"stop:{reason}"
     assert all(row["t_s"] for row in rows)
+    # and the arm stopped: at rest, and deactivated wherever the link was up to say so
+    arm = rig.arm
+    assert not arm.joint_speeds_deg.any(), arm.joint_speeds_deg
+    if fault is _drop:
+        # the robot's velocity timeout stopped it: nothing was commanded after the drop
+        # (which acts at the fake's next cycle, a millisecond or two after the hook)
+        assert arm.move_times and max(arm.move_times) < _DROPPED_AT.pop(id(rig)) + 0.02
+        return
+    assert not arm.activated and "DeactivateRobot" in arm.commands
+    assert arm.deactivation_speeds_deg[-1] < 0.01  # at rest before the motors went off
+    if reason != "robot" or "3005" in words:
+        # still activated at the stop: close() cleared the motion before deactivating
+        assert "ClearMotion" in arm.commands
 
 
 def test_nothing_moves_without_confirmation(rig, tmp_path):

@@ -21,7 +21,9 @@ Joint moves: ``MoveJoints`` (deg) is queued with ``SetCheckpoint`` (answered ``[
 the queue reaches it, which is how mecademicpy's ``WaitIdle`` waits) and executed as a smooth
 joint-space profile at ``SetJointVel`` percent of the joint speed limits, tracked through the
 same simulated arm (so an injected error stops it mid-move); ``[2007]`` says end of block when
-the queue is empty and the arm at rest. ``ClearMotion`` and an error empty the queue.
+the queue is empty and the arm at rest. ``ClearMotion``, an error, a PStop2 and a deactivation
+(``DeactivateRobot``, an E-stop) empty the queue; ``PauseMotion`` holds the move under way, and
+``ResumeMotion`` continues it from where the arm stopped.
 
 The monitoring port (``monitor_port``; 10001 on a robot): any number of clients, each greeted
 with ``[3000]``, the status ``[2007]``, the WRF ``[2228]`` and TRF ``[2229]`` (event data: sent on
@@ -31,8 +33,13 @@ mecademicpy's ``Connect(..., monitor_mode=True)`` reads joints and poses this wa
 client (the MecaPortal) holds the control port.
 
 Test hooks (safe from any thread): :meth:`FakeMeca500.inject_error` (a 3005 motion error),
-:meth:`FakeMeca500.drop` (close the link without a word), :attr:`FakeMeca500.move_times`
-(arrival time of every ``MoveJointsVel``, for the bench's cadence figures), :attr:`commands`.
+:meth:`FakeMeca500.estop` and :meth:`FakeMeca500.pstop2` (the robot stopping itself without an
+error: ``[3070][1]`` and deactivation, ``[3032][1]`` and a pause, as firmware 9 reports them),
+:meth:`FakeMeca500.drop` (close the link without a word), :meth:`FakeMeca500.stall_rt` /
+:meth:`FakeMeca500.resume_rt` (no real-time data on either port while the link stays up),
+:attr:`FakeMeca500.move_times` (arrival time of every ``MoveJointsVel``, for the bench's cadence
+figures), :attr:`FakeMeca500.deactivation_speeds_deg` (how fast the arm still moved when each
+``DeactivateRobot`` arrived), :attr:`commands`.
 
 Usage::
 
@@ -144,8 +151,16 @@ class FakeMeca500:
         self._arrival = math.nan  # the stamp of the batch being handled
         #: every command received, as ``name(args)`` without the silent prefix
         self.commands: list[str] = []
+        #: the fastest joint's speed (deg/s) when each DeactivateRobot arrived: the motors
+        #: go off then, so anything above zero is an arm stopped hard by its brakes
+        self.deactivation_speeds_deg: list[float] = []
         self._lock = threading.Lock()  # guards the state the hooks touch
         self._pending_error: tuple[int, str] | None = None
+        self._pending_stop: str | None = None  # "estop" or "pstop2", for the next cycle
+        #: safety stops in force (E-stop 3070, PStop2 3032); nothing here releases them (on
+        #: the rig, a person does)
+        self.estopped = self.pstopped = False
+        self._rt_stalled = False
         self._drop = False
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
@@ -230,10 +245,39 @@ class FakeMeca500:
         with self._lock:
             self._pending_error = (int(code), str(message))
 
+    def estop(self) -> None:
+        """Press the E-stop at the next cycle: ``[3070][1]``, then the robot deactivated.
+
+        As on a firmware-9 Meca500 it is no error (``[2007]`` error flag 0): motor power is cut,
+        the motion queue dropped, the arm braked; it stays deactivated and not homed, and
+        ``ActivateRobot`` is answered ``[3070][1]`` again while the stop holds.
+        """
+        with self._lock:
+            self._pending_stop = "estop"
+
+    def pstop2(self) -> None:
+        """Open the PStop2 input at the next cycle: ``[3032][1]``, then motion paused.
+
+        No error either: the robot stays activated, brakes to a standstill, drops its motion
+        queue and stays paused (``ResumeMotion`` does not resume it while the stop holds).
+        """
+        with self._lock:
+            self._pending_stop = "pstop2"
+
     def drop(self) -> None:
         """Close the control connection abruptly at the next cycle (a pulled cable, a crash)."""
         with self._lock:
             self._drop = True
+
+    def stall_rt(self) -> None:
+        """Stop the real-time data on both ports; the connections stay up and answer commands."""
+        with self._lock:
+            self._rt_stalled = True
+
+    def resume_rt(self) -> None:
+        """Send real-time data again after :meth:`stall_rt`."""
+        with self._lock:
+            self._rt_stalled = False
 
     @property
     def joints_deg(self) -> np.ndarray:
@@ -316,11 +360,16 @@ class FakeMeca500:
                     self._advance(now)
                     drop, self._drop = self._drop, False
                     err, self._pending_error = self._pending_error, None
+                    safety, self._pending_stop = self._pending_stop, None
+                    stalled = self._rt_stalled
                 if err is not None:
                     self._error(*err)  # with or without a client: the robot is in error
+                if safety is not None:
+                    self._safety_stop(safety)
                 self._motion(now)
                 if self._monitors and now >= next_mon:
-                    self._broadcast(*self._cycle_messages(now))
+                    if not stalled:
+                        self._broadcast(*self._cycle_messages(now))
                     next_mon = next_mon + self.interval if now - next_mon < self.interval \
                         else now + self.interval
                 elif not self._monitors:
@@ -336,7 +385,8 @@ class FakeMeca500:
                     self.homed = True
                     self._send((2002, "Homing done."), self._status())
                 if self._streaming and now >= next_tick:
-                    self._cycle(now)
+                    if not stalled:
+                        self._cycle(now)
                     # keep the cadence; after a stall, start again from now
                     next_tick = next_tick + self.interval if now - next_tick < self.interval \
                         else now + self.interval
@@ -504,11 +554,17 @@ class FakeMeca500:
         reached: list[tuple[int, str]] = []
         finished = False
         with self._lock:
-            if self._arm.error is not None:
-                # an error aborts the motion; mecademicpy drops its checkpoints on the status
+            if self._arm.error is not None or not self.activated:
+                # an error or a deactivation aborts the motion; mecademicpy drops its
+                # checkpoints on the status
                 self._queue.clear()
                 self._move = None
                 return
+            if self._move is not None and self.paused:
+                # held: the arm was braked by the pause; on ResumeMotion the move starts again
+                # from wherever the arm stopped, so it goes back to the head of the queue
+                self._queue.insert(0, ("move", self._move.q1))
+                self._move = None
             if self._move is not None:
                 qdot, done = self._move.command(now, self._arm.q, self._arm.params.tau)
                 if done:
@@ -535,6 +591,29 @@ class FakeMeca500:
             self._arm.inject_error(f"{message} [{code}]")
             self.paused = True
         self._send((code, message), self._status())
+
+    def _safety_stop(self, which: str) -> None:
+        """An E-stop or a PStop2: the stop's own message first, then the status it leaves."""
+        with self._lock:
+            if which == "estop":
+                self.estopped = True
+                self._deactivate()
+                msg = (3070, "1")
+            else:
+                self.pstopped = self.paused = True
+                self._queue.clear()
+                self._move = None
+                self._arm.command([0.0] * self.robot.n, self._t_arm - self._t0)
+                msg = (3032, "1")
+            self._send(msg, self._status())
+
+    def _deactivate(self) -> None:
+        """Motors off: the queue dropped, the arm braked, homing lost (the lock held)."""
+        self.activated = self.homed = False
+        self._homing_done_at = None
+        self._queue.clear()
+        self._move = None
+        self._arm.command([0.0] * self.robot.n, self._t_arm - self._t0)
 
     # --- commands ----------------------------------------------------------------------------
 
@@ -586,15 +665,19 @@ class FakeMeca500:
             self._send(self._status())
 
     def _cmd_activaterobot(self, args):
-        self.activated = True
         with self._lock:
+            if self.estopped:
+                # no motor power while the E-stop holds: the robot stays deactivated
+                self._send((3070, "1"), self._status())
+                return
+            self.activated = True
             self._send((2000, "Motors activated."), self._status())
 
     def _cmd_deactivaterobot(self, args):
-        self.activated = self.homed = False
-        self._homing_done_at = None
         with self._lock:
-            self._arm.command([0.0] * self.robot.n, self._t_arm - self._t0)
+            self._advance(time.perf_counter())
+            self.deactivation_speeds_deg.append(float(np.max(np.abs(self._arm.qdot))) / DEG)
+            self._deactivate()
             self._send((2004, "Motors deactivated."), self._status())
 
     def _cmd_home(self, args):
@@ -607,7 +690,7 @@ class FakeMeca500:
 
     def _cmd_resumemotion(self, args):
         with self._lock:
-            self.paused = self._arm.error is not None
+            self.paused = self._arm.error is not None or self.pstopped
             self._send((2043, "Motion resumed."), self._status())
 
     def _cmd_pausemotion(self, args):
