@@ -8,6 +8,7 @@ that the drive's real-time messages arrive as they would.
 from __future__ import annotations
 
 import threading
+import time
 
 from dentical.backends.fakes.cia402 import FakeCia402Drive
 from dentical.backends.sim import SimRig, SimScenario
@@ -35,3 +36,25 @@ def test_a_spindle_fault_stops_the_drill(config):
         assert summary.stop_reason == "spindle", summary.detail
         assert "spindle" in summary.detail and summary.sim_seconds < 2.9
         assert spindle.read().fault is not None
+
+
+def test_a_drill_on_the_drive_keeps_its_watchdog_fed(config):
+    # the loop's read() and command_rpm() every tick keep the heartbeat going: no false stop
+    cfg = config("drill", duration=1.5)
+    rig = SimRig(meca500_r3(), SimScenario(mode="drill", seed=0, q0=cfg.q0, payload=cfg.gravity,
+                                           T_flange_sensor=cfg.T_flange_sensor,
+                                           T_flange_tool=cfg.T_flange_tool, duration=1.5),
+                 realtime=True)
+    with switch_interval(2e-4), FakeCia402Drive("loop-watch", 4) as drive, \
+            CanopenSpindle.connect(CanAddress("virtual", "loop-watch", 4), enable=True,
+                                   watchdog=0.1) as spindle:
+        summary = run_loop(cfg, rig.arm, rig.sensor, spindle, rig.clock, truth=rig.truth,
+                           judge_deadline=False)
+        assert summary.stop_reason == "completed", summary.detail
+        assert drive.watchdog_fired_at is None and not spindle._beat.silenced
+        t_end = time.monotonic() + 0.5  # the loop's own stop at the end, confirmed
+        while drive.state != "SWITCHED ON" and time.monotonic() < t_end:
+            spindle.read()
+            time.sleep(0.002)
+        assert drive.state == "SWITCHED ON"
+    assert drive._get(0x1016, 1) == 0  # closed cleanly: told to stop watching
