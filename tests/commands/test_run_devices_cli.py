@@ -14,6 +14,7 @@ import sys
 import threading
 import time
 
+import numpy as np
 import pytest
 
 from dentical.backends.fakes.rig import FakeRig
@@ -202,3 +203,42 @@ def test_a_retired_file_is_refused_before_the_rig_is_touched(rig, tmp_path, one_
     r = subprocess.run(cmd, capture_output=True, text=True, cwd=ROOT, timeout=60)
     assert r.returncode == 2 and "retired" in r.stderr and r.stderr.count("\n") == 1, r.stderr
     assert rig.arm.commands == []
+
+
+def test_a_killed_run_leaves_the_arm_to_its_velocity_timeout_and_its_log_on_disk(tmp_path):
+    # dentical itself dies mid-drag (SIGKILL: no finally, no close): the Meca500's own
+    # watchdog, SetVelTimeout(0.05), must stop the arm, and the log written so far survives
+    import os
+    import signal
+
+    pushing = threading.Event()  # the hand pushes once the run has tared and runs
+    push = lambda t: (3.0, 0.0, 0.0, 0.0, 0.0, 0.0) if pushing.is_set() else (0.0,) * 6  # noqa: E731
+    log = tmp_path / "killed.csv"
+    with FakeRig(push=push) as rig:
+        cmd = [sys.executable, "-m", "dentical", "run", *rig.run_options(), "--spindle", "sim",
+               "--profile", PROFILE, "--duration", "30", "--yes", "--json", "--log", str(log)]
+        p = subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+        try:
+            t_end = time.monotonic() + 20.0
+            while len(rig.arm.move_times) < 300 and time.monotonic() < t_end:  # 0.6 s of loop
+                assert p.poll() is None, p.communicate()
+                time.sleep(0.01)
+            pushing.set()
+            # moving under the hand: the last commands were not zero
+            while np.max(np.abs(rig.arm.joint_speeds_deg)) < 0.5 and time.monotonic() < t_end:
+                assert p.poll() is None, p.communicate()
+                time.sleep(0.01)
+            time.sleep(0.3)
+            assert np.max(np.abs(rig.arm.joint_speeds_deg)) > 0.5
+            os.kill(p.pid, signal.SIGKILL)
+            t_kill = time.monotonic()
+        finally:
+            p.kill()
+            p.communicate()
+        while np.max(np.abs(rig.arm.joint_speeds_deg)) > 0.0 and time.monotonic() - t_kill < 1.0:
+            time.sleep(0.002)
+        stopped_after = time.monotonic() - t_kill
+    print(f"\nkilled run: the arm stopped {stopped_after * 1e3:.0f} ms after the kill")
+    assert stopped_after < 0.05 + 0.15  # the timeout, then braking at the arm's deceleration
+    rows = list(csv.DictReader(log.open()))
+    assert len(rows) > 100 and all(r["safety"] == "ok" for r in rows[:-1])
