@@ -18,12 +18,17 @@ from dentical.runtime.devices import switch_interval
 from dentical.runtime.loop import run_loop
 
 
+def _wall_paced_rig(cfg) -> SimRig:
+    """The simulated arm and sensor of a drill, paced to the wall clock as the drive is."""
+    return SimRig(meca500_r3(), SimScenario(mode="drill", seed=0, q0=cfg.q0, payload=cfg.gravity,
+                                            T_flange_sensor=cfg.T_flange_sensor,
+                                            T_flange_tool=cfg.T_flange_tool,
+                                            duration=cfg.duration), realtime=True)
+
+
 def test_a_spindle_fault_stops_the_drill(config):
     cfg = config("drill", duration=3.0)
-    rig = SimRig(meca500_r3(), SimScenario(mode="drill", seed=0, q0=cfg.q0, payload=cfg.gravity,
-                                           T_flange_sensor=cfg.T_flange_sensor,
-                                           T_flange_tool=cfg.T_flange_tool, duration=3.0),
-                 realtime=True)
+    rig = _wall_paced_rig(cfg)
     with switch_interval(2e-4), FakeCia402Drive("loop-test", 4) as drive, \
             CanopenSpindle.connect(CanAddress("virtual", "loop-test", 4), enable=True) as spindle:
         timer = threading.Timer(1.0, lambda: drive.fault(0x2310))
@@ -41,10 +46,7 @@ def test_a_spindle_fault_stops_the_drill(config):
 def test_a_drill_on_the_drive_keeps_its_watchdog_fed(config):
     # the loop's read() and command_rpm() every tick keep the heartbeat going: no false stop
     cfg = config("drill", duration=1.5)
-    rig = SimRig(meca500_r3(), SimScenario(mode="drill", seed=0, q0=cfg.q0, payload=cfg.gravity,
-                                           T_flange_sensor=cfg.T_flange_sensor,
-                                           T_flange_tool=cfg.T_flange_tool, duration=1.5),
-                 realtime=True)
+    rig = _wall_paced_rig(cfg)
     with switch_interval(2e-4), FakeCia402Drive("loop-watch", 4) as drive, \
             CanopenSpindle.connect(CanAddress("virtual", "loop-watch", 4), enable=True,
                                    watchdog=0.1) as spindle:
