@@ -8,10 +8,11 @@ process; the run in a subprocess of its own, as on the rig. Figures:
   interface would see, free of the fake's own scheduling), against the 2 ms period;
 * its jitter: the 99th percentile of |interval − 2 ms|, against the issue's 1 ms budget;
 * the loop's own lateness: the 99th percentile of how late its ticks woke, same budget;
-* for context, this machine's own scheduling: the longest oversleep of a real-time thread
-  that does nothing but sleep 0.5 ms, over 10 s with nothing else running, against the
-  supervisor's 5 ms staleness limit. A machine that fails it stops runs on staleness by itself
-  (docs/hardware.md#timing); a virtual machine shared with others can.
+* for context, this machine's own scheduling: how much a real-time thread that does nothing
+  but sleep 0.5 ms oversleeps, over 10 s with nothing else running: its 99th percentile against
+  the same 1 ms budget (no program can keep a better cadence than that), and its worst against
+  the supervisor's 5 ms staleness limit (a machine that fails it stops runs on staleness by
+  itself, docs/hardware.md#timing; a virtual machine shared with others can).
 
 A run that ends on a timing stop (the sensor's staleness, the deadline) is tried again, three
 times at most; the figures are the first completed run's, or the longest run's if none did.
@@ -42,12 +43,13 @@ try:
 except (AttributeError, OSError):
     pass
 pc = time.perf_counter
-end, worst = pc() + 10.0, 0.0
+end, over = pc() + 10.0, []
 while pc() < end:
     t = pc()
     time.sleep(5e-4)
-    worst = max(worst, pc() - t - 5e-4)
-print(worst)
+    over.append(pc() - t - 5e-4)
+over.sort()
+print(over[int(0.99 * len(over))], over[-1])
 """
 
 
@@ -73,9 +75,11 @@ def _one_run():
 
 def run() -> list[dict]:
     probe = subprocess.run([PYTHON, "-c", PROBE], capture_output=True, text=True, check=True)
-    stall = float(probe.stdout.strip())
-    machine = row("this machine alone: a real-time thread's worst oversleep in 10 s (context)",
-                  stall, STALE_AFTER, 1.0, 1e3, "ms", "the supervisor's 5 ms staleness limit")
+    p99, stall = (float(v) for v in probe.stdout.split())
+    machine = [row("this machine alone: a real-time thread's oversleep, 99th percentile (context)",
+                   p99, 1e-3, 1.0, 1e3, "ms", "the issue's 1 ms budget"),
+               row("this machine alone: a real-time thread's worst oversleep in 10 s (context)",
+                   stall, STALE_AFTER, 1.0, 1e3, "ms", "the supervisor's 5 ms staleness limit")]
     best, tries = None, 0
     while tries < TRIES:
         tries += 1
@@ -89,7 +93,7 @@ def run() -> list[dict]:
     if best is None or len(best[1]) < 100:
         return [failed_row(FIGS[0], 1.05, "ms", "the 2 ms period"),
                 failed_row(FIGS[1], 1.0, "ms", "the 1 ms budget"),
-                failed_row(FIGS[2], 1.0, "ms", "the 1 ms budget"), machine]
+                failed_row(FIGS[2], 1.0, "ms", "the 1 ms budget"), *machine]
     doc, arrivals = best
     note = "" if doc["stop_reason"] == "completed" else f", run stopped on {doc['stop_reason']}"
     note += f"; {tries} tr{'y' if tries == 1 else 'ies'}"
@@ -101,4 +105,4 @@ def run() -> list[dict]:
     late = doc["timing"]["p99_ms"] * 1e-3
     return [row(FIGS[0] + note, med, PERIOD, 1.05, 1e3, "ms", "the 2 ms period"),
             row(FIGS[1], p99, 1e-3, 1.0, 1e3, "ms", "the issue's 1 ms budget"),
-            row(FIGS[2], late, 1e-3, 1.0, 1e3, "ms", "the issue's 1 ms budget"), machine]
+            row(FIGS[2], late, 1e-3, 1.0, 1e3, "ms", "the issue's 1 ms budget"), *machine]
