@@ -766,6 +766,8 @@ class CanopenSpindle:
                            " (is the power stage supplied and the enable input set?)")) from None
             except ValueError as exc:  # an illegal transition, e.g. out of a fault
                 raise DeviceError(f"{where}: {exc}") from None
+            except can.CanError as exc:
+                raise DeviceError(f"{where}: the bus failed: {exc}") from None
 
     # --- readings for the check command (SDO: blocking, a few ms each) --------------------------
 
@@ -784,6 +786,8 @@ class CanopenSpindle:
                 out[key] = sdo[index].raw.strip("\x00 ")
             except (SdoAbortedError, SdoCommunicationError):
                 out[key] = None
+            except can.CanError as exc:
+                raise DeviceError(f"{self.address}: the bus failed: {exc}") from None
         return out
 
     def status(self) -> dict:
@@ -823,6 +827,8 @@ class CanopenSpindle:
             return None
         except SdoCommunicationError:
             raise DeviceError(f"{self.address}: no answer reading 0x{index:04X} by SDO") from None
+        except can.CanError as exc:
+            raise DeviceError(f"{self.address}: the bus failed reading 0x{index:04X}: {exc}") from None
 
     # --- close -----------------------------------------------------------------------------------
 

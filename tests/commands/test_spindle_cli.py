@@ -103,6 +103,27 @@ def test_reset_fault_on_a_lasting_cause_is_one_line(run, drive):
     assert "stuck in fault" in text and "drive fault 0x2310" in text and "\n" not in text
 
 
+def test_a_bus_failing_after_the_set_up_is_one_line_exit_3(run, drive, monkeypatch):
+    import can as python_can
+
+    from dentical.backends import spindle_canopen
+
+    real_identity = spindle_canopen.CanopenSpindle.identity
+
+    def identity(self):
+        def down(*a, **k):
+            raise python_can.CanOperationError("Failed to transmit: [Errno 100] Network is down")
+
+        self.network.bus.send = down  # dentical's adapter fails after connecting
+        return real_identity(self)
+
+    monkeypatch.setattr(spindle_canopen.CanopenSpindle, "identity", identity)
+    r = run("spindle", "check", *can(drive))
+    assert r.exit_code == 3, r.output
+    text = r.stderr.strip()
+    assert "the bus failed" in text and "Network is down" in text and "\n" not in text
+
+
 def test_a_drive_that_cannot_watch_needs_the_watchdog_off(run):
     channel = f"dentical-cli-{uuid.uuid4().hex[:8]}"
     with FakeCia402Drive(channel, NODE, spindle=QUIET, watchdog=False) as d:
