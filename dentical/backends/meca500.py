@@ -575,7 +575,18 @@ class Meca500Arm:
                 # straight onto the socket from the loop's thread: through mecademicpy's queue
                 # each command waited for its sending thread to win the interpreter's lock,
                 # 0.3–1 ms at the 99th percentile (docs/hardware-meca500.md#in-the-control-loop)
-                self._stream.sendall(b"MoveJointsVel(%s)\0" % ",".join(map(repr, deg_s)).encode())
+                data = b"MoveJointsVel(%s)\0" % ",".join(map(repr, deg_s)).encode()
+                # never blocking: a robot that stops reading its control port while the link
+                # stays up would fill the send buffer, and a blocking send would hang the loop
+                # (mecademicpy's receive thread makes the socket blocking, with no timeout)
+                try:
+                    sent = self._stream.send(data, socket.MSG_DONTWAIT)
+                except BlockingIOError:
+                    sent = 0
+                if sent != len(data):
+                    self._stream = None
+                    self._fault = (f"robot connection {self.address}: the robot stopped reading "
+                                   "its commands (the send buffer is full; link lost)")
             else:
                 self._r.MoveJointsVel(deg_s)
         except Exception as exc:  # noqa: BLE001 - reported by the next read(), never raised here

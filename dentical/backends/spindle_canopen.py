@@ -315,6 +315,8 @@ def describe_error(code: int) -> str:
 CLOSE_WAIT = 0.2
 #: a stop the statusword does not confirm within this (s) is sent again by read()
 STOP_CONFIRM = 0.02
+#: an enable step whose state has not moved within this (s) is sent again
+ENABLE_RESEND = 0.05
 #: the enable walk: in this state, send this controlword (CiA 402's transitions 2, 3, 4; out of
 #: quick stop active, 12 to switch on disabled first)
 _ENABLE_STEPS = {"SWITCH ON DISABLED": 0x06, "READY TO SWITCH ON": 0x07, "SWITCHED ON": 0x0F,
@@ -701,7 +703,7 @@ class CanopenSpindle:
         """
         where = self.address
         t_end = time.monotonic() + self.state_timeout
-        sent = None
+        sent, sent_at = None, -math.inf
         while True:
             sw = self._statusword
             state = state_name(sw)
@@ -712,8 +714,11 @@ class CanopenSpindle:
                                   f"({self._fault_text(self._error_code())}); not resetting it: "
                                   "fix the cause, then spindle check --reset-fault")
             step = _ENABLE_STEPS.get(state)
-            if step is not None and sent != state:
-                sent = state
+            now = time.monotonic()
+            # each step once its state shows, and again if the state has not moved in 50 ms
+            # (a lost frame)
+            if step is not None and (sent != state or now - sent_at > ENABLE_RESEND):
+                sent, sent_at = state, now
                 with self._lock:
                     self._cw.raw = step
                     self._send()

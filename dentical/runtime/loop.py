@@ -224,7 +224,8 @@ def run_loop(
                         withdraw_until = t
                 else:
                     qdot = zero
-                    if withdraw_until is None or t >= withdraw_until:
+                    # a robot in error cannot withdraw: stop (ClearMotion) and end now
+                    if withdraw_until is None or t >= withdraw_until or a.error:
                         arm.stop()
                         _log(log, steps, config, t, a.q, T, raw, w_tip, zero, m.target(truth),
                              depth, sp, "STOPPED", phase, f"stop:{reason}")
@@ -294,9 +295,9 @@ def run_loop(
                 spindle.stop()
                 break
             # ticks on a fixed grid, not a period after each (late) wake: the commands keep
-            # the clock's cadence; after a stall of over a period the grid starts again
+            # the clock's cadence; after a wake over a period late the grid starts again
             t_next += dt
-            if t - t_next > dt:
+            if t > t_next:  # already past the next tick: no back-to-back ticks to catch up
                 t_next = t + dt
             clock.sleep_until(t_next)
             t = clock.now()

@@ -404,3 +404,25 @@ def test_parse_address(text, expected):
 def test_parse_address_refuses(text):
     with pytest.raises(InputError):
         parse_address(text)
+
+
+def test_a_robot_that_stops_reading_its_commands_never_blocks_the_loop(fake, arm):
+    import socket as _socket
+
+    # a control link that stays up but is never read: the send buffer fills
+    mine, theirs = _socket.socketpair()
+    mine.setsockopt(_socket.SOL_SOCKET, _socket.SO_SNDBUF, 4096)
+    arm._stream = mine
+    try:
+        t0 = time.perf_counter()
+        for _ in range(10_000):
+            arm.command_velocity(np.full(6, 0.1))
+            if arm._fault is not None:
+                break
+        assert time.perf_counter() - t0 < 1.0  # each send returned at once
+        err = arm.read().error
+        assert "stopped reading its commands" in err and fake.address.split(":")[0] in err
+        assert arm._stream is None
+    finally:
+        mine.close()
+        theirs.close()

@@ -312,6 +312,14 @@ def test_a_stop_whose_frames_are_lost_is_sent_again(connect, drive, lost):
     assert drive.target == 0
 
 
+def test_a_lost_enable_frame_is_sent_again(connect, drive):
+    sp = connect()
+    _lose_frames(sp, 1)
+    t0 = time.monotonic()
+    sp.enable()
+    assert drive.state == "OPERATION ENABLED" and time.monotonic() - t0 < 0.5
+
+
 def test_a_disable_lost_at_close_leaves_the_drive_watching(connect, drive):
     sp = connect(enable=True, watchdog=0.1)
     sp.command_rpm(300.0)
