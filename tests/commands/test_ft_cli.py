@@ -36,7 +36,11 @@ def test_json_keys_and_values(run, fake):
     doc = json.loads(res.stdout)
     assert set(doc) == KEYS
     assert doc["samples"] == 400 and doc["lost"] == 0 and doc["status_errors"] == 0
-    assert 1000 < doc["rate_hz"] < 2200
+    # the rate the box really sent at (a VM that pauses its thread slows it): records in
+    # over records out, within 15 %; 2 kHz nominal
+    sent = sorted(fake.send_times().values())
+    box_rate = (len(sent) - 1) / (sent[-1] - sent[0])
+    assert doc["rate_hz"] == pytest.approx(box_rate, rel=0.15) and box_rate < 2200
     assert list(doc["mean"]) == list(AXES) == list(doc["std"])
     assert doc["units"]["fx"] == "N" and doc["units"]["tz"] == "N·m"
     for a, w in zip(AXES, WRENCH):
