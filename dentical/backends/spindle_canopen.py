@@ -688,7 +688,7 @@ class CanopenSpindle:
         where = self.address
         if self.node.is_faulted():
             raise DeviceError(f"{where}: the drive is in fault ({self._fault_text()}); "
-                              "reset it first")
+                              "fix its cause, then dentical spindle check --reset-fault")
         with self._lock:
             self._target.raw = 0
         self._stop_sent = None
