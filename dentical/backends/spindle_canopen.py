@@ -687,8 +687,9 @@ class CanopenSpindle:
         """
         where = self.address
         if self.node.is_faulted():
-            raise DeviceError(f"{where}: the drive is in fault ({self._fault_text()}); "
-                              "fix its cause, then dentical spindle check --reset-fault")
+            raise DeviceError(f"{where}: the drive is in fault "
+                              f"({self._fault_text(self._error_code())}); fix its cause, then "
+                              "dentical spindle check --reset-fault")
         with self._lock:
             self._target.raw = 0
         self._stop_sent = None

@@ -312,6 +312,15 @@ def test_a_stop_whose_frames_are_lost_is_sent_again(connect, drive, lost):
     assert drive.target == 0
 
 
+def test_a_drive_faulted_before_connecting_is_refused_with_its_code(channel, drive):
+    drive.fault(0x8130)  # what a crashed session leaves
+    with pytest.raises(DeviceError) as err:
+        CanopenSpindle.connect(CanAddress("virtual", channel, NODE), enable=True)
+    msg = str(err.value)
+    assert "in fault" in msg and "0x8130 (communication)" in msg and "--reset-fault" in msg
+    assert drive.state == "FAULT"  # left for a person to look at
+
+
 def test_a_lost_enable_frame_is_sent_again(connect, drive):
     sp = connect()
     _lose_frames(sp, 1)
