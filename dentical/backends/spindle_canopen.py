@@ -872,8 +872,7 @@ class CanopenSpindle:
         except (can.CanError, OSError, RuntimeError):
             pass  # the bus is gone: nothing more to tell the drive
         finally:
-            with contextlib.suppress(can.CanError, OSError, RuntimeError):
-                self._unwatch(False)  # whatever happened above: the heartbeat ends here
+            self._unwatch(False)  # if the above did not get there: the heartbeat ends here
             if self._own:
                 self.network.disconnect()
 

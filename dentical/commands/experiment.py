@@ -184,14 +184,8 @@ def alignment(trials, seed, jobs, rate, duration, profile, plot, output, as_json
     """
     from dentical.runtime.experiments import alignment_experiment
 
-    check_outputs({"-o": output, "--plot": plot}, inputs=[profile])
-    prof = _drill_profile(profile, trials, duration=duration, rate=rate, seed=seed)
-    doc, wall = _run("alignment", trials, jobs, alignment_experiment, trials=trials,
-                     duration=duration, rate=rate, seed=seed, profile=prof)
-    if plot:
-        from dentical.plots.experiments import plot_alignment
-
-        plot_alignment(doc, plot)
+    doc, wall = _drill_experiment("alignment", alignment_experiment, trials, trials, seed, jobs,
+                                  rate, duration, profile, plot, output)
 
     def render():
         rows = []
@@ -228,14 +222,8 @@ def repetitive(trials, seed, jobs, rate, duration, profile, plot, output, as_jso
     """
     from dentical.runtime.experiments import repetitive_experiment
 
-    check_outputs({"-o": output, "--plot": plot}, inputs=[profile])
-    prof = _drill_profile(profile, trials, duration=duration, rate=rate, seed=seed)
-    doc, wall = _run("repetitive", 2 * trials, jobs, repetitive_experiment, trials=trials,
-                     duration=duration, rate=rate, seed=seed, profile=prof)
-    if plot:
-        from dentical.plots.experiments import plot_repetitive
-
-        plot_repetitive(doc, plot)
+    doc, wall = _drill_experiment("repetitive", repetitive_experiment, 2 * trials, trials, seed,
+                                  jobs, rate, duration, profile, plot, output)
 
     def render():
         w, wo = doc["with_reverse"], doc["without_reverse"]
@@ -255,6 +243,21 @@ def repetitive(trials, seed, jobs, rate, duration, profile, plot, output, as_jso
         _footer(2 * trials, wall, plot)
 
     deliver(output, as_json, doc, render)
+
+
+def _drill_experiment(kind: str, func, runs: int, trials: int, seed: int, jobs: int | None,
+                      rate: float, duration: float, profile: str | None, plot: str | None,
+                      output: str | None) -> tuple[dict, float]:
+    """``alignment`` or ``repetitive`` (``func``): ``runs`` drill runs, plotted if asked."""
+    check_outputs({"-o": output, "--plot": plot}, inputs=[profile])
+    prof = _drill_profile(profile, trials, duration=duration, rate=rate, seed=seed)
+    doc, wall = _run(kind, runs, jobs, func, trials=trials, duration=duration, rate=rate,
+                     seed=seed, profile=prof)
+    if plot:
+        from dentical.plots.experiments import plot_alignment, plot_repetitive
+
+        {"alignment": plot_alignment, "repetitive": plot_repetitive}[kind](doc, plot)
+    return doc, wall
 
 
 def _footer(n: int, wall: float, plot: str | None) -> None:
